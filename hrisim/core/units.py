@@ -1,0 +1,101 @@
+"""Values with units, as written in YAML diagrams: ``-60 deg``, ``[0.5, 0.5] m``, ``1 kHz``.
+
+A value is a number, a (nested) list of numbers, or a string ``"<number or list> <unit>"``.
+Numbers may be written as simple fractions (``1/3``). Units are parsed by pint, whose
+registry is built only when a unit actually appears. Nothing is ``eval``-ed.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from fractions import Fraction
+
+import numpy as np
+
+_NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(/\d+)?$")
+_VALUE_AND_UNIT = re.compile(r"^\s*(\[.*\]|[^\s\[\]]+)\s*(.*?)\s*$", re.S)
+
+
+class UnitError(ValueError):
+    """A value whose number or unit cannot be read, or whose unit has the wrong dimension."""
+
+
+@functools.lru_cache(maxsize=1)
+def registry():
+    """The shared pint registry (built on first use, cached on disk by pint)."""
+    import pint
+
+    return pint.UnitRegistry(cache_folder=":auto:")
+
+
+def _number(text: str) -> float:
+    text = text.strip()
+    if not _NUMBER.match(text):
+        raise UnitError(f"'{text}' is not a number (write e.g. 0.5, -1e-3 or 1/3)")
+    return float(Fraction(text)) if "/" in text else float(text)
+
+
+def _numbers(text: str):
+    """Parse '1', '[1, 2]' or '[[1, 0], [0, 1]]' without eval."""
+    text = text.strip()
+    if not text.startswith("["):
+        return _number(text)
+    import yaml
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise UnitError(f"'{text}' is not a list of numbers") from exc
+    return _plain(data)
+
+
+def _plain(data):
+    if isinstance(data, bool):
+        raise UnitError(f"{data!r} is a boolean, not a number")
+    if isinstance(data, (int, float)):
+        return float(data)
+    if isinstance(data, str):
+        return _number(data)
+    if isinstance(data, (list, tuple)):
+        return [_plain(d) for d in data]
+    raise UnitError(f"{data!r} is not a number")
+
+
+def parse(value, unit: str | None = None) -> np.ndarray:
+    """Read ``value`` as a float array expressed in ``unit`` (SI when ``unit`` is None).
+
+    A value without a unit is taken to be in ``unit`` already. A period (unit ``s``) may be
+    written as a rate (``1 kHz``) and is inverted.
+
+    Raises
+    ------
+    UnitError
+        When the number cannot be read or the unit does not match ``unit``'s dimension.
+    """
+    if isinstance(value, np.ndarray):
+        return value.astype(float)
+    if not isinstance(value, str):
+        return np.asarray(_plain(value), dtype=float)
+    match = _VALUE_AND_UNIT.match(value)
+    if not match:
+        raise UnitError(f"cannot read '{value}'")
+    number_text, unit_text = match.groups()
+    magnitude = np.asarray(_numbers(number_text), dtype=float)
+    if not unit_text:
+        return magnitude
+    ureg = registry()
+    try:
+        given = ureg.Unit(unit_text)
+    except Exception as exc:  # pint raises several types for unknown units
+        raise UnitError(f"unknown unit '{unit_text}' in '{value}'") from exc
+    quantity = ureg.Quantity(magnitude, given)
+    target = ureg.Unit(unit) if unit else None
+    if target is None:
+        return np.asarray(quantity.to_base_units().magnitude, dtype=float)
+    for candidate in (quantity, 1 / quantity):
+        try:
+            return np.asarray(candidate.to(target).magnitude, dtype=float)
+        except Exception:  # pint's DimensionalityError, or a division by zero
+            continue
+    raise UnitError(f"'{value}' cannot be expressed in {unit}")
