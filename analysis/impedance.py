@@ -1,0 +1,116 @@
+"""Translational Cartesian impedance (report section 2.4) seen as a mass-spring-damper.
+
+Near a configuration q, the TCP under the impedance law F = K_t x~ - D_t x' behaves like
+
+    Lambda(q) x~'' + D_t x~' + K_t x~ = 0,    Lambda = (J M^-1 J^T)^-1,
+
+whose principal directions, frequencies and damping ratios are given here.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .damping import as_gain_matrix
+from .modes import modal_analysis
+
+__all__ = ["ImpedanceModes", "as_cartesian_gain", "cartesian_inertia", "impedance_modes"]
+
+
+class ImpedanceModes(NamedTuple):
+    """Principal directions of a Cartesian impedance, sorted by frequency."""
+
+    omega: np.ndarray
+    """Natural frequencies [rad/s], ascending."""
+    zeta: np.ndarray
+    """Damping ratio along each direction."""
+    directions: np.ndarray
+    """Unit direction vectors as columns."""
+
+
+def as_cartesian_gain(value):
+    """Return a translational stiffness or damping as a 2 x 2 matrix.
+
+    Accepts a scalar (k I), a 2-vector (diagonal), a 2 x 2 matrix, or the report's 3 x 3 form
+    (eqs. 32, 33) or its 3-vector diagonal, whose third (rotational) row and column must be
+    zero and are dropped.
+
+    Parameters
+    ----------
+    value : float or array_like
+        The gain.
+
+    Returns
+    -------
+    numpy.ndarray
+        The (2, 2) gain matrix.
+
+    Raises
+    ------
+    ValueError
+        For any other shape, or a 3 x 3 gain with a non-zero rotational row or column.
+    """
+    arr = np.array(value, dtype=float)
+    if arr.shape in ((3,), (3, 3)):
+        arr = as_gain_matrix(arr, 3)
+        if np.any(arr[2, :] != 0) or np.any(arr[:, 2] != 0):
+            raise ValueError(
+                "a 3x3 translational gain must have a zero third (rotational) row and column"
+            )
+        return arr[:2, :2]
+    return as_gain_matrix(arr, 2)
+
+
+def cartesian_inertia(J, M):
+    """Cartesian (operational-space) inertia of the TCP.
+
+        Lambda = (J M^-1 J^T)^-1
+
+    Parameters
+    ----------
+    J : array_like
+        (m, n) task Jacobian, m <= n.
+    M : array_like
+        Symmetric positive definite (n, n) joint inertia matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        Symmetric (m, m) matrix Lambda.
+
+    Raises
+    ------
+    ValueError
+        If J has lost rank (singular configuration), where Lambda is unbounded.
+    """
+    J = np.asarray(J, dtype=float)
+    mobility = J @ np.linalg.solve(np.asarray(M, dtype=float), J.T)
+    if np.linalg.cond(mobility) > 1e12:
+        raise ValueError("J M^-1 J^T is singular: the configuration is kinematically singular")
+    Lam = np.linalg.inv(mobility)
+    return 0.5 * (Lam + Lam.T)
+
+
+def impedance_modes(Lambda, K, D):
+    """Principal directions, frequencies and damping ratios of a Cartesian impedance.
+
+        K v_i = omega_i^2 Lambda v_i,
+        zeta_i = v_i^T D v_i / (2 omega_i v_i^T Lambda v_i).
+
+    Parameters
+    ----------
+    Lambda : array_like
+        Symmetric positive definite (2, 2) Cartesian inertia.
+    K : float or array_like
+        Cartesian stiffness, any form accepted by ``as_cartesian_gain``.
+    D : float or array_like
+        Cartesian damping (same forms).
+
+    Returns
+    -------
+    ImpedanceModes
+        ``(omega, zeta, directions)``, the directions as unit columns.
+    """
+    modes = modal_analysis(Lambda, as_cartesian_gain(K), as_cartesian_gain(D))
+    directions = modes.shapes / np.linalg.norm(modes.shapes, axis=0)
+    return ImpedanceModes(modes.omega, modes.zeta, directions)
