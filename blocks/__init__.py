@@ -1,1 +1,3 @@
-"""hrisim."""
+"""The hrisim block library: sources, math, continuous, discrete, noise, robot and control."""
+
+from . import callback, continuous, discrete, math, noise, sources  # noqa: F401

@@ -66,7 +66,7 @@ def parse(value, unit: str | None = None) -> np.ndarray:
     """Read ``value`` as a float array expressed in ``unit`` (SI when ``unit`` is None).
 
     A value without a unit is taken to be in ``unit`` already. A period (unit ``s``) may be
-    written as a rate (``1 kHz``) and is inverted.
+    written as a rate (``1 kHz``) and is inverted, and a rate as a period.
 
     Raises
     ------
@@ -93,7 +93,8 @@ def parse(value, unit: str | None = None) -> np.ndarray:
     target = ureg.Unit(unit) if unit else None
     if target is None:
         return np.asarray(quantity.to_base_units().magnitude, dtype=float)
-    for candidate in (quantity, 1 / quantity):
+    rate_or_period = target.dimensionality in ({"[time]": 1}, {"[time]": -1})
+    for candidate in (quantity, 1 / quantity) if rate_or_period else (quantity,):
         try:
             return np.asarray(candidate.to(target).magnitude, dtype=float)
         except Exception:  # pint's DimensionalityError, or a division by zero

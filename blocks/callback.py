@@ -1,0 +1,45 @@
+"""A user's Python function as a block (evaluated numerically)."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+from hrisim.core.block import OpaqueBlock, Param, ParamError, Port
+from hrisim.core.registry import register
+
+
+@register
+class PythonFunction(OpaqueBlock):
+    """A Python function ``f(t, **inputs) -> {output: value}``.
+
+    Inputs: as named in ``inputs`` (name: size).  Outputs: as named in ``outputs``.
+    Equation: y = f(t, u), evaluated numerically (the rest of the diagram stays compiled).
+    """
+
+    type_name = "PythonFunction"
+    summary = "a Python callback y = f(t, u) given as 'package.module:function'"
+    params = {
+        "function": Param(doc="'package.module:function'", kind="text"),
+        "inputs": Param({}, "input names and sizes, e.g. {u: 3}", kind="any"),
+        "outputs": Param(doc="output names and sizes, e.g. {y: 3}", kind="any"),
+    }
+
+    def declare(self):
+        path = self.p["function"]
+        module_name, _, func_name = path.partition(":")
+        try:
+            self.function = getattr(importlib.import_module(module_name), func_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            raise ParamError("function", f"cannot import '{path}': {exc}",
+                             "write 'package.module:function' of an importable module") from exc
+        for key in ("inputs", "outputs"):
+            if not isinstance(self.p[key], dict):
+                raise ParamError(key, f"{key} must map names to sizes", f"write {key}: {{y: 3}}")
+        self.d.inputs = {k: Port(int(n)) for k, n in self.p["inputs"].items()}
+        self.d.outputs = {k: Port(int(n)) for k, n in self.p["outputs"].items()}
+
+    def output_numeric(self, t, u):
+        result = self.function(t, **u)
+        return {k: np.asarray(result[k], dtype=float).reshape(-1) for k in self.d.outputs}

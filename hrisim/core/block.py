@@ -1,0 +1,249 @@
+"""The block base: declared ports, parameters, state and feedthrough; equations in CasADi.
+
+A block subclass declares class attributes ``type_name``, ``summary`` and ``params`` and
+implements :meth:`Block.declare` (ports, states, sample period, feedthrough) and its equations
+(:meth:`Block.output`, :meth:`Block.derivative`, :meth:`Block.update`) with CasADi symbols.
+The engine evaluates, fuses, differentiates and exports blocks from that one definition.
+
+Blocks that cannot be symbolic (random sources, FMUs, Python callbacks) set
+``symbolic = False`` and implement the numeric counterparts instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .units import UnitError, parse
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named vector port. ``size=None`` on an input inherits the size of its driver."""
+
+    size: int | None = None
+    unit: str | None = None
+    default: Any = None
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A block parameter.
+
+    ``kind`` is ``"array"`` (numbers; tunable, they enter the compiled function as inputs),
+    ``"text"`` (one of ``choices`` when given), ``"flag"``, ``"count"`` (a non-negative
+    integer; structural) or ``"any"`` (a structural value checked by the block).
+    """
+
+    default: Any = REQUIRED
+    doc: str = ""
+    unit: str | None = None
+    kind: str = "array"
+    choices: tuple = ()
+
+
+class ParamError(ValueError):
+    """A parameter value the block cannot use; ``param`` names it, ``fix`` says what to do."""
+
+    def __init__(self, param: str, message: str, fix: str = ""):
+        super().__init__(message)
+        self.param = param
+        self.fix = fix
+
+
+@dataclass
+class Sampling:
+    """Sample period and offset of a discrete block, in seconds."""
+
+    period: float
+    offset: float = 0.0
+
+
+@dataclass
+class Declaration:
+    """What a block tells the engine about itself (filled in by :meth:`Block.declare`)."""
+
+    inputs: dict[str, Port] = field(default_factory=dict)
+    outputs: dict[str, Port] = field(default_factory=dict)
+    feedthrough: dict[str, tuple[str, ...]] | None = None
+    x0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    z0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sampling: Sampling | None = None
+
+
+class Block:
+    """Base of every block type.
+
+    Subclasses document their ports first in the docstring, then the equation.
+    """
+
+    type_name: ClassVar[str] = ""
+    summary: ClassVar[str] = ""
+    params: ClassVar[dict[str, Param]] = {}
+    symbolic: ClassVar[bool] = True
+
+    def __init__(self, name: str, values: dict | None = None, base_dir: Path | None = None):
+        self.name = name
+        self.base_dir = Path(base_dir or ".")
+        self.p = self._resolve(values or {})
+        self.d = Declaration()
+        self.declare()
+        self.in_size: dict[str, int] = {}
+        self.out_size: dict[str, int] = {}
+
+    # -- parameters ---------------------------------------------------------------------
+    def _resolve(self, values: dict) -> dict:
+        unknown = [k for k in values if k not in self.params]
+        if unknown:
+            from .errors import did_you_mean
+
+            raise ParamError(unknown[0], f"unknown parameter '{unknown[0]}' of {self.type_name}",
+                             did_you_mean(unknown[0], self.params))
+        resolved = {}
+        for key, spec in self.params.items():
+            value = values.get(key, spec.default)
+            if value is REQUIRED:
+                raise ParamError(key, f"parameter '{key}' of {self.type_name} is required",
+                                 f"add '{key}: <value>' ({spec.doc})")
+            resolved[key] = self._convert(key, spec, value)
+        return resolved
+
+    @staticmethod
+    def _convert(key: str, spec: Param, value):
+        if value is None:
+            return None
+        if spec.kind == "array":
+            try:
+                return parse(value, spec.unit)
+            except UnitError as exc:
+                unit = f" in {spec.unit}" if spec.unit else ""
+                raise ParamError(key, str(exc), f"give a number or list of numbers{unit}") from exc
+        if spec.kind == "text":
+            if not isinstance(value, str) or (spec.choices and value not in spec.choices):
+                raise ParamError(key, f"'{value}' is not a valid {key}",
+                                 f"use one of: {', '.join(spec.choices)}" if spec.choices
+                                 else "give a string")
+            return value
+        if spec.kind == "flag":
+            if not isinstance(value, bool):
+                raise ParamError(key, f"'{value}' is not true or false", "write true or false")
+            return value
+        if spec.kind == "count":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ParamError(key, f"'{value}' is not a non-negative integer",
+                                 "give a whole number")
+            return value
+        return value
+
+    def tunables(self) -> dict[str, np.ndarray]:
+        """Numeric values that enter the compiled diagram as inputs (no recompilation)."""
+        return {k: np.atleast_1d(v) for k, v in self.p.items()
+                if self.params[k].kind == "array" and v is not None}
+
+    # -- declaration --------------------------------------------------------------------
+    def declare(self) -> None:
+        """Fill ``self.d`` with ports, initial states, sampling and feedthrough."""
+        raise NotImplementedError
+
+    def output_sizes(self, in_size: dict[str, int]) -> dict[str, int]:
+        """Sizes of the outputs given the sizes of the inputs (override for inherited sizes)."""
+        sizes = {}
+        for name, port in self.d.outputs.items():
+            if port.size is None:
+                raise ParamError("", f"{self.type_name} cannot tell the size of output '{name}'")
+            sizes[name] = port.size
+        return sizes
+
+    def sized(self) -> None:
+        """Called once ``in_size`` and ``out_size`` are known (e.g. to size a held state)."""
+
+    def time_events(self) -> list[float]:
+        """Instants where an output jumps in time (the integrator stops exactly there)."""
+        return []
+
+    def feeds(self, output: str) -> tuple[str, ...]:
+        """The inputs that ``output`` depends on directly (conservatively: all)."""
+        if self.d.feedthrough is None:
+            return tuple(self.d.inputs)
+        return tuple(self.d.feedthrough.get(output, ()))
+
+    @property
+    def sampling(self) -> Sampling | None:
+        return self.d.sampling
+
+    # -- equations (symbolic blocks) -----------------------------------------------------
+    def output(self, t, x, z, u: dict, p: dict) -> dict:
+        """Output expressions ``y = h(t, x, z, u, p)``."""
+        raise NotImplementedError
+
+    def derivative(self, t, x, z, u: dict, p: dict):
+        """State derivative ``dx/dt = f(t, x, z, u, p)`` (blocks with continuous state)."""
+        raise NotImplementedError
+
+    def update(self, t, x, z, u: dict, p: dict):
+        """Discrete update ``z+ = g(t, x, z, u, p)`` at the block's sample instants."""
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.type_name})"
+
+
+class TableSource(Block):
+    """A source whose output depends only on the sample index (e.g. seeded noise).
+
+    Its samples are drawn up front and fed to the compiled diagram as a piecewise-constant
+    table, so it costs nothing per step and keeps the diagram fully compiled.
+    """
+
+    symbolic = False
+
+    def table(self, n_samples: int) -> np.ndarray:
+        """Output values for samples ``0 .. n_samples-1`` (shape ``n_samples x width``)."""
+        raise NotImplementedError
+
+
+class OpaqueBlock(Block):
+    """A block evaluated numerically (a Python callback, an FMU): the engine fuses around it."""
+
+    symbolic = False
+
+    def start(self, t0: float) -> None:
+        """Called once before a run (reset internal state)."""
+
+    def output_numeric(self, t: float, u: dict) -> dict:
+        raise NotImplementedError
+
+    def update_numeric(self, t: float, u: dict) -> None:
+        """At the block's sample instants (e.g. advance a co-simulation FMU)."""
+
+    def stop(self) -> None:
+        """Called once after a run."""
+
+
+def as_matrix(value: np.ndarray, rows: int, cols: int | None = None, name: str = "gain"):
+    """Scalar -> k·I, vector -> diag(v), matrix -> itself, checked against ``rows x cols``."""
+    cols = rows if cols is None else cols
+    value = np.asarray(value, dtype=float)
+    if value.ndim == 0 or value.size == 1:
+        return float(value.reshape(-1)[0]) * np.eye(rows, cols)
+    if value.ndim == 1 and rows == cols and value.size == rows:
+        return np.diag(value)
+    if value.shape == (rows, cols):
+        return value
+    raise ParamError(name, f"{name} has shape {value.shape}; expected a scalar, a {rows}-vector "
+                     f"or a {rows}x{cols} matrix", f"give {name} as a scalar or {rows} values")
+
+
+class PortError(ValueError):
+    """A port that cannot be sized or wired; ``port`` names it."""
+
+    def __init__(self, port: str, message: str, fix: str = ""):
+        super().__init__(message)
+        self.port = port
+        self.fix = fix

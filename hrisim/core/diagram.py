@@ -1,0 +1,180 @@
+"""A loaded, checked diagram: what ``hrisim.load`` returns.
+
+It holds the blocks, the wiring, the compiled :class:`~hrisim.core.system.System` and the
+diagram's solver, logging, plot and event settings. It is stateless: every call of
+:meth:`Diagram.simulate` starts from the initial state.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DiagramError, Problem, did_you_mean
+from .graph import Graph, check
+from .loader import Loaded, parse_override, read_diagram
+from .settings import SolverSettings
+from .simulate import Event, Run
+from .system import System
+from .units import UnitError, parse
+from .wiring import parse_signal
+from .yamlio import line_of
+
+_CACHE: dict[str, System] = {}
+
+
+def structure_key(loaded: Loaded, graph: Graph) -> str:
+    """A hash of everything that shapes the compiled function (not tunable values)."""
+    parts = []
+    for name, block in loaded.blocks.items():
+        structural = {k: v for k, v in block.p.items() if block.params[k].kind != "array"}
+        shapes = {k: list(np.shape(v)) for k, v in block.tunables().items()}
+        parts.append([name, type(block).__module__, block.type_name, repr(structural), shapes,
+                      block.in_size, block.out_size, block.d.x0.size, block.d.z0.size,
+                      sorted(graph.defaulted)])
+    parts.append([[str(w.src), str(w.dst)] for w in loaded.wires])
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
+
+
+class Diagram:
+    """A checked diagram ready to simulate, linearise or export."""
+
+    def __init__(self, path: str | Path, variant: str | None = None, overrides=None):
+        self.path = Path(path)
+        self.variant = variant
+        self.overrides = dict(overrides or {})
+        loaded = read_diagram(self.path, variant, self.overrides)
+        graph, problems = check(loaded)
+        if problems:
+            raise DiagramError(problems)
+        self.loaded, self.graph = loaded, graph
+        self.blocks = loaded.blocks
+        data = loaded.data
+        self.description = str(data.get("description", "")).strip()
+        self.variants = list((data.get("variants") or {}).keys())
+        self.settings = SolverSettings.from_mapping(
+            loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None))
+        key = structure_key(loaded, graph)
+        if key not in _CACHE:
+            _CACHE[key] = System(graph, set(), loaded.places)
+        self.system = _CACHE[key]
+        self.system.blocks = self.blocks
+        self.disabled = set(loaded.disabled)
+        self.log = self._signals(data.get("log"), "log") if data.get("log") else \
+            [f"{b}.{p}" for b, p in self.system.y.slots]
+        self.plots = list(data.get("plots") or [])
+        self.events = list(data.get("events") or [])
+
+    # -- names ---------------------------------------------------------------------------------
+    def resolve_signal(self, text: str) -> tuple[str, str]:
+        """``block.port`` (or an exported subsystem port) as the (block, port) it names."""
+        end = parse_signal(text)
+        key = f"{end.block}.{end.port}"
+        if key in self.loaded.exports_out:
+            inner = self.loaded.exports_out[key]
+            return inner.block, inner.port
+        if (end.block, end.port) not in self.system.y.slots:
+            names = [f"{b}.{p}" for b, p in self.system.y.slots]
+            raise KeyError(f"no signal '{key}'; {did_you_mean(key, names)}")
+        return end.block, end.port
+
+    def _signals(self, names, section: str) -> list[str]:
+        problems, out = [], []
+        for i, text in enumerate(names):
+            try:
+                block, port = self.resolve_signal(str(text))
+                out.append(f"{block}.{port}")
+            except (KeyError, ValueError) as exc:
+                problems.append(Problem(str(self.path), line_of(names, i), section, exc.args[0],
+                                        "log outputs as block.port; see 'hrisim check'"))
+        if problems:
+            raise DiagramError(problems)
+        return out
+
+    def parameters(self) -> dict[str, dict]:
+        """Every resolved parameter value, by block (for the run manifest)."""
+        return {name: {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                       for k, v in block.p.items()} for name, block in self.blocks.items()}
+
+    def seeds(self) -> dict[str, int]:
+        return {n: b.p["seed"] for n, b in self.blocks.items() if "seed" in b.p}
+
+    # -- running -------------------------------------------------------------------------------
+    def _events(self) -> list[Event]:
+        out, problems = [], []
+        file = str(self.path)
+        for i, spec in enumerate(self.events):
+            line = line_of(self.events, i)
+            try:
+                out.append(self._event(spec))
+            except (KeyError, ValueError, UnitError) as exc:
+                problems.append(Problem(file, line, "events", str(exc.args[0]),
+                                        "write {signal: robot.x[1], rising: 0.8, action: stop}"))
+        if problems:
+            raise DiagramError(problems)
+        return out
+
+    def _event(self, spec: dict) -> Event:
+        unknown = set(spec) - {"signal", "rising", "falling", "crossing", "action", "name"}
+        if unknown:
+            raise KeyError(f"unknown event key '{sorted(unknown)[0]}'")
+        end = parse_signal(spec["signal"])
+        block, port = self.resolve_signal(f"{end.block}.{end.port}")
+        slot = self.system.y.slots[(block, port)]
+        index = slot.start + (end.indices(slot.size)[0] if end.index else 0)
+        kinds = [k for k in ("rising", "falling", "crossing") if k in spec]
+        if len(kinds) != 1:
+            raise ValueError("an event needs exactly one of rising, falling, crossing")
+        direction = {"rising": 1, "falling": -1, "crossing": 0}[kinds[0]]
+        action = spec.get("action", "stop")
+        sets = {}
+        if isinstance(action, dict):
+            for key, value in (action.get("set") or {}).items():
+                name, _, param = key.rpartition(".")
+                sl = self.system.p.slots.get((name, param))
+                if sl is None:
+                    raise KeyError(f"'{key}' is not a tunable parameter")
+                sets[sl.slice] = np.asarray(parse(value), dtype=float).reshape(-1)
+        elif action != "stop":
+            raise ValueError(f"unknown event action '{action}'")
+        return Event(spec.get("name", spec["signal"]), index, float(parse(spec[kinds[0]])),
+                     direction, action == "stop", sets)
+
+    def simulate(self, t_end=None, method=None, step=None, log=None, progress=None,
+                 settings: SolverSettings | None = None):
+        """Run the diagram; returns a :class:`~hrisim.core.results.Result`.
+
+        ``log`` is a list of signal names, or ``"all"`` for every output port.
+        """
+        from .results import Result
+
+        s = SolverSettings(**vars(settings or self.settings))
+        if t_end is not None:
+            s.t_end = float(parse(t_end, "s"))
+        if method is not None:
+            s = SolverSettings.from_mapping({**vars(s), "method": method})
+        if step is not None:
+            s.step = float(parse(step, "s"))
+        names = [f"{b}.{p}" for b, p in self.system.y.slots] if log == "all" else \
+            (self._signals(log, "--log") if log else self.log)
+        self.system.disabled = self.disabled
+        run = Run(self.system, s, self.system.p0(), self._events(), progress)
+        trace = run.run()
+        return Result(self, trace, names, s)
+
+
+def load(path: str | Path, variant: str | None = None, set: dict | list | None = None):
+    """Load and check a diagram file.
+
+    Parameters
+    ----------
+    path : diagram YAML file
+    variant : name of one of the diagram's variants
+    set : overrides ``{"block.param": value}`` or a list of ``"block.param=value"`` strings
+    """
+    if isinstance(set, (list, tuple)):
+        set = dict(parse_override(text) for text in set)
+    return Diagram(path, variant, set)

@@ -1,0 +1,310 @@
+"""Reading diagram files: blocks, connections, variants, parameter files and subsystems.
+
+The result is a flat list of blocks with hierarchical names (``arm.robot``) and wires between
+them; every problem found is collected with its file and line before anything runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from .block import Block, ParamError, PortError
+from .errors import DiagramError, Problem, did_you_mean
+from .registry import import_module, resolve
+from .wiring import Endpoint, parse_connection
+from .yamlio import LineDict, line_of, load_yaml
+
+TOP_KEYS = {
+    "description": "what the diagram shows",
+    "imports": "Python modules that register block types",
+    "parameters": "parameter files applied before the variant",
+    "blocks": "the blocks, by name",
+    "connections": "wires 'source.port -> target.port'",
+    "ports": "exported inputs and outputs when used as a subsystem",
+    "log": "signals to record",
+    "plots": "figures to draw",
+    "solver": "integration settings",
+    "events": "state events (threshold crossings)",
+    "variants": "named parameter sets",
+}
+COMMAND_LINE = "<command line>"
+
+
+@dataclass
+class Wire:
+    """One connection between an output and an input, with where it was written."""
+
+    src: Endpoint
+    dst: Endpoint
+    file: str
+    line: int | None
+
+
+@dataclass
+class Loaded:
+    """The flattened content of a diagram file and its subsystems."""
+
+    path: Path
+    data: dict
+    blocks: dict[str, Block] = field(default_factory=dict)
+    places: dict[str, tuple[str, int | None]] = field(default_factory=dict)
+    wires: list[Wire] = field(default_factory=list)
+    exports_in: dict[str, list[Endpoint]] = field(default_factory=dict)
+    exports_out: dict[str, Endpoint] = field(default_factory=dict)
+    disabled: set[str] = field(default_factory=set)
+    solver: dict = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """Read ``block.param=value`` from the command line (the value as YAML, never eval)."""
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key:
+        raise DiagramError([Problem(COMMAND_LINE, None, f"--set {text}",
+                                    "expected block.param=value", "e.g. --set pd.Kp=20")])
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise DiagramError([Problem(COMMAND_LINE, None, f"--set {text}",
+                                    f"cannot read the value: {exc}")]) from exc
+
+
+class _Reader:
+    """Loads one file (recursively its subsystems) under a name prefix."""
+
+    def __init__(self, out: Loaded):
+        self.out = out
+
+    def problem(self, file, line, where, message, fix=""):
+        self.out.problems.append(Problem(str(file), line, where, message, fix))
+
+    # ------------------------------------------------------------------------------------
+    def read(self, path: Path, prefix: str, overrides: dict, variant: str | None,
+             place: tuple[str, int | None]) -> None:
+        data = self._load(path, place)
+        if data is None:
+            return
+        if not prefix:
+            self.out.data = data
+        file = str(path)
+        for key in data:
+            if key not in TOP_KEYS:
+                self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
+                             did_you_mean(key, TOP_KEYS))
+        for module in data.get("imports", []) or []:
+            try:
+                import_module(module)
+            except ImportError as exc:
+                self.problem(file, line_of(data, "imports"), "imports",
+                             f"cannot import '{module}': {exc}", "check the module path")
+        settings = self._settings(path, data, overrides, variant)
+        blocks = data.get("blocks") or {}
+        if not isinstance(blocks, dict):
+            self.problem(file, line_of(data, "blocks"), "blocks", "blocks must be a mapping",
+                         "write 'blocks:' then one 'name: {type: ...}' per line")
+            blocks = {}
+        for name, spec in blocks.items():
+            self._block(path, prefix, name, spec, settings.get(name, {}), line_of(blocks, name))
+        for name, values in settings.items():
+            if name not in blocks and name != "solver":
+                where = values.pop("__where__", (file, None))
+                self.problem(where[0], where[1], name, f"no block named '{name}'",
+                             did_you_mean(name, blocks))
+        self._connections(path, prefix, data)
+        self._ports(path, prefix, data)
+
+    def _load(self, path: Path, place):
+        if not path.is_file():
+            self.problem(place[0], place[1], str(path), f"file not found: {path}",
+                         "check the path (relative paths start at the including file)")
+            return None
+        try:
+            data = load_yaml(path)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            self.problem(path, mark.line + 1 if mark else None, "YAML",
+                         str(getattr(exc, "problem", exc)), "fix the YAML syntax")
+            return None
+        if not isinstance(data, dict):
+            self.problem(path, 1, "", "a diagram file must be a mapping of keys",
+                         "start with 'blocks:'")
+            return None
+        return data
+
+    # -- parameters, variants and --set, grouped by block -----------------------------------
+    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None) -> dict:
+        file = str(path)
+        grouped: dict[str, dict] = {}
+
+        def put(key: str, value, where):
+            block, _, param = key.partition(".")
+            if not param:
+                self.problem(where[0], where[1], key, f"'{key}' does not name block.param",
+                             "write e.g. pd.Kp: 20")
+                return
+            entry = grouped.setdefault(block, {"__where__": where})
+            entry[param] = value
+            entry.setdefault("__lines__", {})[param] = where
+
+        for include in data.get("parameters", []) or []:
+            include_path = path.parent / include
+            values = self._load(include_path, (file, line_of(data, "parameters")))
+            for block, params in (values or {}).items():
+                for param, value in (params or {}).items():
+                    put(f"{block}.{param}", value, (str(include_path), line_of(params, param)))
+        variants = data.get("variants") or {}
+        if variant is not None and not overrides.get("__variant_done__"):
+            if variant not in variants:
+                self.problem(COMMAND_LINE, None, f"--variant {variant}",
+                             f"no variant '{variant}' in {path.name}",
+                             did_you_mean(variant, variants))
+            else:
+                chosen = variants[variant] or {}
+                for key, value in chosen.items():
+                    where = (file, line_of(chosen, key))
+                    if key == "disable":
+                        self.out.disabled.update(value if isinstance(value, list) else [value])
+                    else:
+                        put(key, value, where)
+        for key, value in overrides.items():
+            if not key.startswith("__"):
+                put(key, value, (COMMAND_LINE, None))
+        solver = grouped.pop("solver", {})
+        if not self.out.solver and isinstance(data.get("solver"), dict):
+            self.out.solver = dict(data["solver"])
+        self.out.solver.update({k: v for k, v in solver.items() if not k.startswith("__")})
+        return grouped
+
+    # -- blocks ---------------------------------------------------------------------------
+    def _block(self, path: Path, prefix: str, name: str, spec, settings: dict, line):
+        file = str(path)
+        full = prefix + name
+        if not isinstance(spec, dict) or "type" not in spec:
+            self.problem(file, line, full, "a block needs a 'type'",
+                         f"write '{name}: {{type: Gain, k: 2}}'; see 'hrisim blocks'")
+            return
+        values = {k: v for k, v in spec.items() if k != "type"}
+        lines = {k: (file, line_of(spec, k)) for k in values}
+        for key, value in settings.items():
+            if not key.startswith("__"):
+                values[key] = value
+                lines[key] = settings["__lines__"][key]
+        if spec["type"] == "Subsystem":
+            self._subsystem(path, full, values, lines, line)
+            return
+        try:
+            cls = resolve(str(spec["type"]))
+        except KeyError as exc:
+            self.problem(file, line_of(spec, "type"), full, exc.args[0],
+                         "run 'hrisim blocks' for the list of types")
+            return
+        try:
+            block = cls(full, values, base_dir=path.parent)
+        except ParamError as exc:
+            where = lines.get(exc.param, (file, line))
+            self.problem(where[0], where[1], f"{full}.{exc.param}" if exc.param else full,
+                         str(exc), exc.fix)
+            return
+        except PortError as exc:
+            self.problem(file, line, f"{full}.{exc.port}", str(exc), exc.fix)
+            return
+        self.out.blocks[full] = block
+        self.out.places[full] = (file, line)
+
+    def _subsystem(self, path: Path, full: str, values: dict, lines: dict, line):
+        file = str(path)
+        target = values.pop("diagram", None)
+        if not isinstance(target, str):
+            self.problem(file, line, full, "a Subsystem needs 'diagram: file.yaml'",
+                         "name the diagram file to use as this block")
+            return
+        inner_overrides = dict(values)
+        if any("." not in k for k in inner_overrides):
+            bad = next(k for k in inner_overrides if "." not in k)
+            where = lines[bad]
+            self.problem(where[0], where[1], f"{full}.{bad}",
+                         f"'{bad}' is not 'block.param' of the subsystem",
+                         "set inner parameters as inner_block.param: value")
+            return
+        inner_overrides["__variant_done__"] = True
+        outer_in, outer_out = self.out.exports_in, self.out.exports_out
+        self.out.exports_in, self.out.exports_out = {}, {}
+        self.read(path.parent / target, full + ".", inner_overrides, None, (file, line))
+        for name, ends in self.out.exports_in.items():
+            outer_in[f"{full}.{name}"] = ends
+        for name, end in self.out.exports_out.items():
+            outer_out[f"{full}.{name}"] = end
+        self.out.exports_in, self.out.exports_out = outer_in, outer_out
+        self.out.places[full] = (file, line)
+
+    # -- connections and exported ports ---------------------------------------------------
+    def _connections(self, path: Path, prefix: str, data: dict):
+        file = str(path)
+        connections = data.get("connections") or []
+        if not isinstance(connections, list):
+            self.problem(file, line_of(data, "connections"), "connections",
+                         "connections must be a list", "write one '- a.y -> b.u' per line")
+            return
+        for i, text in enumerate(connections):
+            line = line_of(connections, i)
+            try:
+                src, dst = parse_connection(text)
+            except ValueError as exc:
+                self.problem(file, line, "connections", str(exc),
+                             "write 'source.port -> target.port', e.g. 'robot.q -> pd.q'")
+                continue
+            src = Endpoint(prefix + src.block, src.port, src.index)
+            dst = Endpoint(prefix + dst.block, dst.port, dst.index)
+            self.out.wires.append(Wire(src, dst, file, line))
+
+    def _ports(self, path: Path, prefix: str, data: dict):
+        ports = data.get("ports") or {}
+        file = str(path)
+        for key in ports:
+            if key not in ("inputs", "outputs"):
+                self.problem(file, line_of(ports, key), f"ports.{key}", f"unknown key '{key}'",
+                             "use 'inputs' and 'outputs'")
+        for name, targets in (ports.get("inputs") or {}).items():
+            targets = targets if isinstance(targets, list) else [targets]
+            ends = []
+            for text in targets:
+                block, _, port = str(text).partition(".")
+                ends.append(Endpoint(prefix + block, port))
+            self.out.exports_in[name] = ends
+        for name, text in (ports.get("outputs") or {}).items():
+            block, _, port = str(text).partition(".")
+            self.out.exports_out[name] = Endpoint(prefix + block, port)
+
+
+def read_diagram(path: str | Path, variant: str | None = None,
+                 overrides: dict | None = None) -> Loaded:
+    """Read ``path`` and its subsystems; problems are collected in ``Loaded.problems``."""
+    path = Path(path)
+    out = Loaded(path=path, data=LineDict())
+    _Reader(out).read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
+    _resolve_exports(out)
+    return out
+
+
+def _resolve_exports(out: Loaded) -> None:
+    """Rewrite wires that end at a subsystem's exported port to the inner block's port."""
+    resolved = []
+    for wire in out.wires:
+        src, dsts = wire.src, [wire.dst]
+        key = f"{src.block}.{src.port}"
+        if key in out.exports_out:
+            inner = out.exports_out[key]
+            src = Endpoint(inner.block, inner.port, src.index)
+        key = f"{wire.dst.block}.{wire.dst.port}"
+        if key in out.exports_in:
+            dsts = [Endpoint(e.block, e.port, wire.dst.index) for e in out.exports_in[key]]
+        resolved.extend(Wire(src, dst, wire.file, wire.line) for dst in dsts)
+    out.wires = resolved
+
+
+def raise_problems(problems: list[Problem]) -> None:
+    if problems:
+        raise DiagramError(problems)

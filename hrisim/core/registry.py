@@ -1,0 +1,53 @@
+"""Block types by name: the built-in library and user classes given by module path."""
+
+from __future__ import annotations
+
+import importlib
+
+from .block import Block
+
+_TYPES: dict[str, type[Block]] = {}
+
+
+def register(cls: type[Block]) -> type[Block]:
+    """Class decorator: make ``cls`` available under ``cls.type_name`` in diagrams."""
+    if not cls.type_name:
+        raise TypeError(f"{cls.__name__} has no type_name")
+    _TYPES[cls.type_name] = cls
+    return cls
+
+
+def block_types() -> dict[str, type[Block]]:
+    """Every registered block type (the built-in library is imported on first use)."""
+    importlib.import_module("hrisim.blocks")
+    return dict(_TYPES)
+
+
+def import_module(path: str) -> None:
+    """Import a user's module so that the blocks it registers become available."""
+    importlib.import_module(path)
+
+
+def resolve(type_name: str) -> type[Block]:
+    """The class for ``type_name``: a registered name or ``package.module.ClassName``.
+
+    Raises
+    ------
+    KeyError
+        When there is no such type; the message suggests the closest names.
+    """
+    types = block_types()
+    if type_name in types:
+        return types[type_name]
+    if "." in type_name:
+        module_name, _, class_name = type_name.rpartition(".")
+        try:
+            cls = getattr(importlib.import_module(module_name), class_name)
+        except (ImportError, AttributeError) as exc:
+            raise KeyError(f"cannot import block class '{type_name}': {exc}") from exc
+        if not (isinstance(cls, type) and issubclass(cls, Block)):
+            raise KeyError(f"'{type_name}' is not a hrisim Block class")
+        return cls
+    from .errors import did_you_mean
+
+    raise KeyError(f"unknown block type '{type_name}'; {did_you_mean(type_name, types)}")

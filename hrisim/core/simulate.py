@@ -1,0 +1,443 @@
+"""Running a compiled diagram: variable-step and fixed-step, multi-rate, with state events.
+
+Semantics: at a sample instant every discrete block due then updates at once from the values
+just before the instant, table sources move to their next sample and co-simulated blocks are
+stepped; outputs are logged after the update (right-continuous). Continuous integration
+stops exactly at every instant and timed event. A run's state lives here, never in the blocks.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .block import OpaqueBlock
+from .clock import Clock
+from .errors import DiagramError, Problem, SimulationError
+from .settings import SolverSettings
+from .system import System
+
+
+@dataclass
+class Event:
+    """A state event: ``signal`` (flat index ``index`` into y) crossing ``level``."""
+
+    name: str
+    index: int
+    level: float
+    direction: int  # +1 rising, -1 falling, 0 either
+    stop: bool
+    sets: dict = field(default_factory=dict)  # p-vector slice -> value
+
+
+@dataclass
+class Trace:
+    """What a run produced: log times, every logged output row, and the events that fired."""
+
+    time: np.ndarray
+    y: np.ndarray
+    events: list[tuple[str, float]]
+    method: str
+    x_end: np.ndarray
+    z_end: np.ndarray
+
+
+def progress_enabled() -> bool:
+    return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+class Run:
+    """One run of a :class:`System` from its initial state with parameters ``p``."""
+
+    def __init__(self, system: System, settings: SolverSettings, p: np.ndarray,
+                 events: list[Event] | None = None, progress: bool | None = None):
+        self.sys = system
+        self.s = settings
+        self.p = np.array(p, dtype=float)
+        self.events = events or []
+        self.progress = progress_enabled() if progress is None else progress
+        self.fired: list[tuple[str, float]] = []
+        self._setup_clock()
+        t, X, Z, P, E = system.symbols
+        self.f_xdot = ca.Function("xdot", [t, X, Z, P, E], [system.XDOT])
+        self.f_y = ca.Function("y", [t, X, Z, P, E], [system.Y])
+        self.f_znext = ca.Function("znext", [t, X, Z, P, E], [system.ZNEXT])
+
+    # -- the tick grid ------------------------------------------------------------------------
+    def _setup_clock(self) -> None:
+        sys_, s = self.sys, self.s
+        self.sampled = {n: b.sampling for n, b in sys_.blocks.items() if b.sampling}
+        times = [s.t_end, s.log_step]
+        for sampling in self.sampled.values():
+            times += [sampling.period, sampling.offset]
+        events = sorted({t for n, b in sys_.blocks.items() if n not in sys_.disabled
+                         for t in b.time_events() if 0 < t < s.t_end})
+        times += events
+        if s.method in ("rk4", "euler", "casadi-rk4") or self.method == "casadi-rk4":
+            times.append(s.step)
+        self.clock = Clock(times)
+        self.end_tick = self.clock.ticks(s.t_end)
+        self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
+        self.hit_ticks = {n: self.clock.hits(sm.period, sm.offset, self.end_tick)
+                          for n, sm in self.sampled.items()}
+        boundaries = {0, self.end_tick, *(self.clock.ticks(t) for t in events)}
+        for ticks in self.hit_ticks.values():
+            boundaries.update(ticks.tolist())
+        self.boundaries = np.array(sorted(boundaries), dtype=np.int64)
+        self.tables = {n: sys_.blocks[n].table(len(self.hit_ticks[n])) for n in sys_.tables}
+
+    @property
+    def method(self) -> str:
+        s, sys_ = self.s, self.sys
+        if s.method != "auto":
+            return s.method
+        if sys_.opaque or self.events:
+            return "scipy"
+        if not sys_.z.size and not sys_.tables:
+            return "cvodes"
+        return "casadi-rk4"
+
+    # -- state at instants ---------------------------------------------------------------------
+    def _table_e(self, tick: int, e: np.ndarray) -> np.ndarray:
+        for name, ticks in self.hit_ticks.items():
+            if name in self.tables:
+                row = max(int(np.searchsorted(ticks, tick, side="right")) - 1, 0)
+                for port in self.sys.blocks[name].d.outputs:
+                    e[self.sys.e.slots[(name, port)].slice] = self.tables[name][row]
+        return e
+
+    def _opaque_e(self, t: float, x, z, e: np.ndarray) -> np.ndarray:
+        for name in self.sys.opaque:
+            block: OpaqueBlock = self.sys.blocks[name]
+            if block.d.inputs:
+                u = np.asarray(self.sys.opaque_inputs[name](t, x, z, self.p, e)).reshape(-1)
+                u = self.sys.split_inputs(name, u)
+            else:
+                u = {}
+            for port, value in block.output_numeric(t, u).items():
+                e[self.sys.e.slots[(name, port)].slice] = value
+        return e
+
+    def _instant(self, tick: int, x, z, e):
+        """Apply the updates due at ``tick``; returns the new (z, e)."""
+        t = self.clock.time(tick)
+        due = [n for n, ticks in self.hit_ticks.items()
+               if ticks.size and ticks[min(np.searchsorted(ticks, tick), ticks.size - 1)] == tick]
+        if not due:
+            return z, e
+        znext = np.asarray(self.f_znext(t, x, z, self.p, e)).reshape(-1) if z.size else z
+        z = z.copy()
+        for name in due:
+            if name in self.sys.z.slots:
+                sl = self.sys.z.slots[name].slice
+                z[sl] = znext[sl]
+            block = self.sys.blocks[name]
+            if isinstance(block, OpaqueBlock) and name not in self.sys.disabled:
+                u = np.asarray(self.sys.opaque_inputs[name](t, x, z, self.p, e)).reshape(-1) \
+                    if block.d.inputs else np.zeros(0)
+                block.update_numeric(t, self.sys.split_inputs(name, u))
+        e = self._table_e(tick, e.copy())
+        return z, self._opaque_e(t, x, z, e)
+
+    # -- entry point ---------------------------------------------------------------------------
+    def run(self) -> Trace:
+        sys_ = self.sys
+        for name in sys_.opaque:
+            sys_.blocks[name].start(0.0)
+        try:
+            method = self.method
+            runner = {"scipy": self._run_scipy, "rk4": self._run_fixed, "euler": self._run_fixed,
+                      "casadi-rk4": self._run_casadi_rk4, "cvodes": self._run_cvodes}[method]
+            if self.events and method not in ("scipy", "rk4", "euler"):
+                raise DiagramError([Problem("<solver>", None, "solver.method",
+                                            f"{method} cannot locate state events",
+                                            "use method scipy, rk4 or euler")])
+            return runner()
+        finally:
+            for name in sys_.opaque:
+                sys_.blocks[name].stop()
+
+    def _initial(self):
+        x, z = self.sys.x0(), self.sys.z0()
+        e = self._table_e(0, np.zeros(self.sys.e.size))
+        e = self._opaque_e(0.0, x, z, e)
+        z, e = self._instant(0, x, z, e)
+        return x, z, e
+
+    def _y(self, t, x, z, e) -> np.ndarray:
+        return np.asarray(self.f_y(t, x, z, self.p, e)).reshape(-1)
+
+    def _check(self, t: float, x, z, e) -> None:
+        if np.all(np.isfinite(x)):
+            return
+        y = self._y(t, x, z, e)
+        for name, port in self.sys.graph.order:
+            if not np.all(np.isfinite(self.sys.signal(y, name, port))):
+                raise SimulationError(f"at t = {t:.6g} s the output {name}.{port} of "
+                                      f"{self.sys.blocks[name].type_name} '{name}' is not finite")
+        raise SimulationError(f"at t = {t:.6g} s the state became NaN/Inf")
+
+    def _bar(self, total: int):
+        from tqdm import tqdm
+
+        return tqdm(total=total, disable=not self.progress, unit="seg", leave=False,
+                    desc="simulating")
+
+    def _trace(self, times, rows, method, x, z) -> Trace:
+        return Trace(np.asarray(times), np.asarray(rows).reshape(len(times), -1), self.fired,
+                     method, x, z)
+
+    # -- variable step with scipy --------------------------------------------------------------
+    def _run_scipy(self) -> Trace:
+        from scipy.integrate import solve_ivp
+
+        x, z, e = self._initial()
+        times, rows = [], []
+        log = set(self.log_ticks.tolist())
+        log_times = self.clock.time(self.log_ticks)
+        bounds = self.boundaries
+        stopped = False
+        with self._bar(len(bounds) - 1) as bar:
+            for i, tick in enumerate(bounds):
+                t = self.clock.time(int(tick))
+                if i:
+                    z, e = self._instant(int(tick), x, z, e)
+                if int(tick) in log:
+                    times.append(t)
+                    rows.append(self._y(t, x, z, e))
+                if i == len(bounds) - 1 or stopped:
+                    break
+                t_next = self.clock.time(int(bounds[i + 1]))
+                inside = log_times[(log_times > t) & (log_times < t_next)]
+                x, t_stop, stopped = self._scipy_segment(solve_ivp, t, t_next, x, z, e, inside,
+                                                         times, rows)
+                self._check(t_stop, x, z, e)
+                if stopped:
+                    times.append(t_stop)
+                    rows.append(self._y(t_stop, x, z, e))
+                    break
+                bar.update(1)
+        return self._trace(times, rows, "scipy", x, z)
+
+    def _scipy_segment(self, solve_ivp, t0, t1, x, z, e, t_eval, times, rows):
+        def rhs(t, xv):
+            ev = self._opaque_e(t, xv, z, e.copy()) if self.sys.opaque else e
+            return np.asarray(self.f_xdot(t, xv, z, self.p, ev)).reshape(-1)
+
+        funcs = [self._event_function(ev, z, e) for ev in self.events]
+        while True:
+            sol = solve_ivp(rhs, (t0, t1), x, method=self.s.scipy_method, rtol=self.s.rtol,
+                            atol=self.s.atol, dense_output=True, events=funcs or None)
+            if sol.status == -1:
+                raise SimulationError(f"at t = {sol.t[-1]:.6g} s the integrator failed: "
+                                      f"{sol.message}")
+            t_end = sol.t[-1]
+            for t in t_eval[t_eval < t_end]:
+                xv = sol.sol(t)
+                times.append(t)
+                rows.append(self._y(t, xv, z, e))
+            t_eval = t_eval[t_eval >= t_end]
+            x = sol.y[:, -1]
+            if sol.status != 1:
+                return x, t1, False
+            k = next(i for i, te in enumerate(sol.t_events) if len(te))
+            event = self.events[k]
+            self.fired.append((event.name, float(t_end)))
+            if event.stop:
+                return x, float(t_end), True
+            for sl, value in event.sets.items():
+                self.p[sl] = value
+            t0 = t_end
+            funcs = [f for i, f in enumerate(funcs) if i != k]
+            self.events = [ev for i, ev in enumerate(self.events) if i != k]
+
+    def _event_function(self, event: Event, z, e):
+        def g(t, xv):
+            return self._y(t, xv, z, e)[event.index] - event.level
+
+        g.terminal = True
+        g.direction = event.direction
+        return g
+
+    # -- fixed step in a Python loop (opaque blocks are held over each step) ---------------------
+    def _step_function(self, euler: bool) -> ca.Function:
+        t, X, Z, P, E = self.sys.symbols
+        h = ca.SX.sym("h")
+        f = ca.Function("f", [t, X, Z, P, E], [self.sys.XDOT])
+        if euler:
+            x_next = X + h * f(t, X, Z, P, E)
+        else:
+            k1 = f(t, X, Z, P, E)
+            k2 = f(t + h / 2, X + h / 2 * k1, Z, P, E)
+            k3 = f(t + h / 2, X + h / 2 * k2, Z, P, E)
+            k4 = f(t + h, X + h * k3, Z, P, E)
+            x_next = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return ca.Function("step", [t, X, Z, P, E, h], [x_next])
+
+    def _steps_per_tick(self) -> int:
+        return max(1, int(np.ceil(float(self.clock.base) / self.s.step - 1e-9)))
+
+    def _run_fixed(self) -> Trace:
+        step = self._step_function(self.method == "euler")
+        x, z, e = self._initial()
+        n_sub = self._steps_per_tick()
+        h = float(self.clock.base) / n_sub
+        log = set(self.log_ticks.tolist())
+        hits = set(self.boundaries.tolist())
+        times, rows = [0.0], [self._y(0.0, x, z, e)]
+        with self._bar(self.end_tick) as bar:
+            for tick in range(self.end_tick):
+                t = self.clock.time(tick)
+                for j in range(n_sub):
+                    x_prev, t_prev = x, t + j * h
+                    x = np.asarray(step(t_prev, x, z, self.p, e, h)).reshape(-1)
+                    if self.sys.opaque:
+                        e = self._opaque_e(t_prev + h, x, z, e)
+                    fired = self._fixed_events(step, t_prev, h, x_prev, x, z, e)
+                    if fired is not None:
+                        t_hit, x_hit, stop = fired
+                        if stop:
+                            times.append(t_hit)
+                            rows.append(self._y(t_hit, x_hit, z, e))
+                            return self._trace(times, rows, self.method, x_hit, z)
+                self._check(self.clock.time(tick + 1), x, z, e)
+                if tick + 1 in hits:
+                    z, e = self._instant(tick + 1, x, z, e)
+                if tick + 1 in log:
+                    times.append(self.clock.time(tick + 1))
+                    rows.append(self._y(times[-1], x, z, e))
+                bar.update(1)
+        return self._trace(times, rows, self.method, x, z)
+
+    def _fixed_events(self, step, t0, h, x0, x1, z, e):
+        """Locate a crossing inside one step by bisection on the step length."""
+        for k, event in enumerate(self.events):
+            g0 = self._y(t0, x0, z, e)[event.index] - event.level
+            g1 = self._y(t0 + h, x1, z, e)[event.index] - event.level
+            crossed = (g0 < 0 <= g1 and event.direction >= 0) or \
+                      (g0 > 0 >= g1 and event.direction <= 0)
+            if not crossed:
+                continue
+            lo, hi = 0.0, h
+            for _ in range(60):
+                mid = (lo + hi) / 2
+                xm = np.asarray(step(t0, x0, z, self.p, e, mid)).reshape(-1)
+                gm = self._y(t0 + mid, xm, z, e)[event.index] - event.level
+                if (gm >= 0) == (g1 >= 0):
+                    hi = mid
+                else:
+                    lo = mid
+            x_hit = np.asarray(step(t0, x0, z, self.p, e, hi)).reshape(-1)
+            self.fired.append((event.name, t0 + hi))
+            del self.events[k]
+            if not event.stop:
+                for sl, value in event.sets.items():
+                    self.p[sl] = value
+            return t0 + hi, x_hit, event.stop
+        return None
+
+    # -- fixed step entirely inside CasADi ---------------------------------------------------------
+    def _run_casadi_rk4(self) -> Trace:
+        sys_ = self.sys
+        t, X, Z, P, E = sys_.symbols
+        n_sub = self._steps_per_tick()
+        h = float(self.clock.base) / n_sub
+        step = self._step_function(False)
+        mask = ca.SX.sym("mask", sys_.z.size)
+        xk = X
+        for j in range(n_sub):
+            xk = step(t + j * h, xk, Z, P, E, h)
+        t1 = t + n_sub * h
+        znext = ca.Function("zn", [t, X, Z, P, E], [sys_.ZNEXT])(t1, xk, Z, P, E)
+        zk = ca.if_else(mask > 0.5, znext, Z) if sys_.z.size else Z
+        tick_fn = ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask],
+                              [ca.vertcat(xk, zk)])
+        n = self.end_tick
+        x0, z0, e0 = self._initial()
+        ticks = np.arange(n, dtype=np.int64)
+        e_seq = self._table_sequence(ticks, e0)
+        mask_seq = self._mask_sequence(ticks + 1)
+        runner = tick_fn.mapaccum("run", n)
+        states = runner(np.concatenate([x0, z0]), self.clock.time(ticks)[None, :], self.p,
+                        e_seq, mask_seq)
+        states = np.asarray(states)
+        nx = sys_.x.size
+        all_x = np.column_stack([x0, states[:nx, :]])
+        all_z = np.column_stack([z0, states[nx:, :]])
+        e_all = np.column_stack([e0, self._table_sequence(ticks + 1, e0)])
+        if not np.all(np.isfinite(all_x)):
+            bad = int(np.argmax(~np.all(np.isfinite(all_x), axis=0)))
+            self._check(self.clock.time(bad), all_x[:, bad], all_z[:, bad], e_all[:, bad])
+        sel = self.log_ticks
+        times = self.clock.time(sel)
+        y = np.asarray(self.f_y.map(len(sel))(times[None, :], all_x[:, sel], all_z[:, sel],
+                                              self.p, e_all[:, sel])).T
+        return Trace(times, y, [], "casadi-rk4", all_x[:, -1], all_z[:, -1])
+
+    def _table_sequence(self, ticks: np.ndarray, e0: np.ndarray) -> np.ndarray:
+        seq = np.repeat(e0[:, None], len(ticks), axis=1)
+        for name, table in self.tables.items():
+            rows = np.clip(np.searchsorted(self.hit_ticks[name], ticks, side="right") - 1, 0,
+                           None)
+            for port in self.sys.blocks[name].d.outputs:
+                seq[self.sys.e.slots[(name, port)].slice, :] = table[rows].T
+        return seq
+
+    def _mask_sequence(self, ticks: np.ndarray) -> np.ndarray:
+        mask = np.zeros((self.sys.z.size, len(ticks)))
+        for name, slot in self.sys.z.slots.items():
+            if name in self.hit_ticks:
+                mask[slot.slice, :] = np.isin(ticks, self.hit_ticks[name])
+        return mask
+
+    # -- CasADi's variable-step integrator (cvodes) -------------------------------------------------
+    def _run_cvodes(self) -> Trace:
+        sys_ = self.sys
+        t, X, Z, P, E = sys_.symbols
+        tau, t0, span = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("span")
+        f = ca.Function("f", [t, X, Z, P, E], [sys_.XDOT])
+        dae = {"x": X, "p": ca.vertcat(t0, span, Z, P, E), "t": tau,
+               "ode": span * f(t0 + tau * span, X, Z, P, E)}
+        opts = {"abstol": self.s.atol, "reltol": self.s.rtol, "max_num_steps": 10**6}
+        x, z, e = self._initial()
+        bounds = self.boundaries
+        log_times = self.clock.time(self.log_ticks)
+        times, xs, zs, es = [], [], [], []
+        cache: dict[tuple, ca.Function] = {}
+        log = set(self.log_ticks.tolist())
+        for i, tick in enumerate(bounds):
+            t_a = self.clock.time(int(tick))
+            if i:
+                z, e = self._instant(int(tick), x, z, e)
+            if int(tick) in log:
+                times.append(t_a)
+                xs.append(x), zs.append(z), es.append(e)
+            if i == len(bounds) - 1:
+                break
+            t_b = self.clock.time(int(bounds[i + 1]))
+            inside = log_times[(log_times > t_a) & (log_times < t_b)]
+            grid = tuple(np.round((inside - t_a) / (t_b - t_a), 15).tolist()) + (1.0,)
+            if grid not in cache:
+                cache[grid] = ca.integrator("segment", "cvodes", dae, 0.0, list(grid), opts)
+            try:
+                out = cache[grid](x0=x, p=np.concatenate([[t_a, t_b - t_a], z, self.p, e]))
+            except RuntimeError as exc:
+                self._check(t_a, x * np.nan, z, e)
+                raise SimulationError(f"between t = {t_a:.6g} s and {t_b:.6g} s CVODES "
+                                      f"failed: {exc}") from exc
+            path = np.asarray(out["xf"]).reshape(sys_.x.size, -1)
+            for k, t_in in enumerate(inside):
+                times.append(t_in)
+                xs.append(path[:, k]), zs.append(z), es.append(e)
+            x = path[:, -1]
+            self._check(t_b, x, z, e)
+        n = len(times)
+        y = np.asarray(self.f_y.map(n)(np.asarray(times)[None, :], np.column_stack(xs),
+                                       np.column_stack(zs) if sys_.z.size else np.zeros((0, n)),
+                                       self.p, np.column_stack(es) if sys_.e.size
+                                       else np.zeros((0, n)))).T
+        return Trace(np.asarray(times), y, [], "cvodes", x, z)

@@ -1,0 +1,209 @@
+"""The compiled diagram: every symbolic block fused into one CasADi function.
+
+``main(t, x, z, p, e) -> (y, xdot, znext)`` where ``x`` holds all continuous states, ``z`` all
+discrete states, ``p`` every tunable parameter (so a variant or ``--set`` does not rebuild it),
+``e`` the outputs of blocks that are not symbolic (tables and opaque blocks) and ``y`` every
+output port of every block. Exact Jacobians of ``main`` give the linearisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .block import OpaqueBlock, TableSource
+from .errors import DiagramError, Problem
+from .graph import Graph
+
+
+@dataclass(frozen=True)
+class Slot:
+    """Where a named quantity lives inside one of the flat vectors."""
+
+    start: int
+    size: int
+    shape: tuple[int, int] = (0, 0)
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.start, self.start + self.size)
+
+
+class Layout:
+    """Assigns consecutive slots in a flat vector to names."""
+
+    def __init__(self):
+        self.slots: dict = {}
+        self.size = 0
+
+    def add(self, key, size: int, shape: tuple[int, int] | None = None) -> Slot:
+        slot = Slot(self.size, size, shape or (size, 1))
+        self.slots[key] = slot
+        self.size += size
+        return slot
+
+
+def _column_major(value: np.ndarray) -> np.ndarray:
+    value = np.asarray(value, dtype=float)
+    return value.reshape(-1, order="F") if value.ndim == 2 else value.reshape(-1)
+
+
+class System:
+    """A checked diagram compiled into CasADi functions (stateless: runs keep their own state)."""
+
+    def __init__(self, graph: Graph, disabled: set[str], places: dict):
+        self.graph = graph
+        self.blocks = graph.blocks
+        self.disabled = set(disabled)
+        self.places = places
+        self.x, self.z, self.p, self.e, self.y = (Layout() for _ in range(5))
+        for name, block in self.blocks.items():
+            if block.d.x0.size:
+                self.x.add(name, block.d.x0.size)
+            if block.d.z0.size and block.symbolic:
+                self.z.add(name, block.d.z0.size)
+            if block.symbolic:
+                for key, value in block.tunables().items():
+                    shape = value.shape if value.ndim == 2 else (value.size, 1)
+                    self.p.add((name, key), value.size, shape)
+            self.p.add((name, "__enabled__"), 1)
+            if not block.symbolic:
+                for port, size in block.out_size.items():
+                    self.e.add((name, port), size)
+                if block.d.x0.size:
+                    self.e.add((name, "__xdot__"), block.d.x0.size)
+            for port, size in block.out_size.items():
+                self.y.add((name, port), size)
+        self.tables = [n for n, b in self.blocks.items() if isinstance(b, TableSource)]
+        self.opaque = [n for n in graph.block_order if isinstance(self.blocks[n], OpaqueBlock)]
+        self._build()
+
+    # -- numeric defaults -------------------------------------------------------------------
+    def x0(self) -> np.ndarray:
+        return np.concatenate([np.zeros(0)] + [self.blocks[n].d.x0 for n in self.x.slots])
+
+    def z0(self) -> np.ndarray:
+        return np.concatenate([np.zeros(0)] + [self.blocks[n].d.z0 for n in self.z.slots])
+
+    def p0(self) -> np.ndarray:
+        """Current tunable values of the blocks (reads the blocks each call)."""
+        values = np.zeros(self.p.size)
+        for (name, key), slot in self.p.slots.items():
+            if key == "__enabled__":
+                values[slot.slice] = 0.0 if name in self.disabled else 1.0
+            else:
+                values[slot.slice] = _column_major(self.blocks[name].tunables()[key])
+        return values
+
+    # -- symbolic construction ----------------------------------------------------------------
+    def _build(self) -> None:
+        t = ca.SX.sym("t")
+        X = ca.SX.sym("x", self.x.size)
+        Z = ca.SX.sym("z", self.z.size)
+        P = ca.SX.sym("p", self.p.size)
+        E = ca.SX.sym("e", self.e.size)
+        self.symbols = (t, X, Z, P, E)
+        signals: dict[tuple[str, str], ca.SX] = {}
+        placeholders, raw, params = {}, {}, {}
+
+        def part(vector, layout, key):
+            slot = layout.slots.get(key)
+            return vector[slot.slice] if slot else ca.SX(0, 1)
+
+        def enabled(name):
+            return P[self.p.slots[(name, "__enabled__")].start]
+
+        def input_expr(name, port):
+            slots = self.graph.drivers[(name, port)]
+            if (name, port) in self.graph.defaulted:
+                default = np.broadcast_to(self.blocks[name].d.inputs[port].default, (len(slots),))
+                return ca.DM(np.asarray(default, dtype=float))
+            return ca.vertcat(*(signals[(b, o)][i] for b, o, i in slots))
+
+        for name, block in self.blocks.items():
+            if not block.symbolic:
+                continue
+            params[name] = {key: ca.reshape(P[slot.slice], *slot.shape)
+                            for (b, key), slot in self.p.slots.items()
+                            if b == name and key != "__enabled__"}
+            placeholders[name] = {port: ca.SX.sym(f"{name}.{port}", self.blocks[name].in_size[port])
+                                  for port in block.d.inputs}
+            if block.d.outputs:
+                raw[name] = block.output(t, part(X, self.x, name), part(Z, self.z, name),
+                                         placeholders[name], params[name])
+                self._check_feedthrough(name, raw[name], placeholders[name])
+        for name, port in self.graph.order:
+            block = self.blocks[name]
+            if block.symbolic:
+                feeds = block.feeds(port)
+                expr = ca.substitute([ca.SX(raw[name][port])],
+                                     [placeholders[name][i] for i in feeds],
+                                     [input_expr(name, i) for i in feeds])[0]
+            else:
+                expr = part(E, self.e, (name, port))
+            signals[(name, port)] = enabled(name) * expr
+        self.signals = signals
+
+        def closed(name, expr):
+            ports = list(placeholders[name])
+            return ca.substitute([expr], [placeholders[name][i] for i in ports],
+                                 [input_expr(name, i) for i in ports])[0]
+
+        xdot, znext = [], []
+        for name in self.x.slots:
+            block = self.blocks[name]
+            if block.symbolic:
+                f = block.derivative(t, part(X, self.x, name), part(Z, self.z, name),
+                                     placeholders[name], params[name])
+                xdot.append(enabled(name) * closed(name, ca.SX(f)))
+            else:
+                xdot.append(enabled(name) * part(E, self.e, (name, "__xdot__")))
+        for name in self.z.slots:
+            block = self.blocks[name]
+            zb = part(Z, self.z, name)
+            g = block.update(t, part(X, self.x, name), zb, placeholders[name], params[name])
+            znext.append(ca.if_else(enabled(name) > 0.5, closed(name, ca.SX(g)), zb))
+        Y = ca.vertcat(*(signals[key] for key in self.y.slots)) if self.y.slots else ca.SX(0, 1)
+        self.Y = Y
+        self.XDOT = ca.vertcat(*xdot) if xdot else ca.SX(0, 1)
+        self.ZNEXT = ca.vertcat(*znext) if znext else ca.SX(0, 1)
+        args = [t, X, Z, P, E]
+        names = ["t", "x", "z", "p", "e"]
+        self.main = ca.Function("diagram", args, [Y, self.XDOT, self.ZNEXT], names,
+                                ["y", "xdot", "znext"])
+        self.opaque_inputs = {}
+        for name in self.opaque:
+            ports = list(self.blocks[name].d.inputs)
+            expr = ca.vertcat(*(input_expr(name, port) for port in ports)) if ports \
+                else ca.SX(0, 1)
+            self.opaque_inputs[name] = ca.Function(f"inputs_of_{len(self.opaque_inputs)}",
+                                                   args, [expr])
+
+    def _check_feedthrough(self, name, outputs, placeholders) -> None:
+        block = self.blocks[name]
+        for port, expr in outputs.items():
+            if port not in block.d.outputs:
+                raise DiagramError([Problem(*self.places[name], f"{name}.{port}",
+                                            f"{block.type_name} returned an undeclared output")])
+            extra = [i for i in placeholders if i not in block.feeds(port)
+                     and ca.depends_on(ca.SX(expr), placeholders[i])]
+            if extra:
+                raise DiagramError([Problem(
+                    *self.places[name], f"{name}.{port}",
+                    f"{block.type_name} output '{port}' depends on input(s) {extra} that its "
+                    "feedthrough declaration leaves out", "declare them in d.feedthrough")])
+
+    # -- numeric evaluation -----------------------------------------------------------------------
+    def split_inputs(self, name: str, values: np.ndarray) -> dict[str, np.ndarray]:
+        """Cut a block's stacked input vector into its ports."""
+        out, start = {}, 0
+        for port in self.blocks[name].d.inputs:
+            size = self.blocks[name].in_size[port]
+            out[port] = values[start:start + size]
+            start += size
+        return out
+
+    def signal(self, y: np.ndarray, block: str, port: str) -> np.ndarray:
+        return y[..., self.y.slots[(block, port)].slice]
