@@ -1,3 +1,3 @@
 """The hrisim block library: sources, math, continuous, discrete, noise, robot and control."""
 
-from . import callback, continuous, discrete, math, noise, sources  # noqa: F401
+from . import callback, continuous, discrete, math, noise, robot, sources  # noqa: F401

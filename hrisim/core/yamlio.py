@@ -68,7 +68,7 @@ def load_yaml(path: str | Path):
         With the file's line and column on a syntax error or a duplicate key.
     """
     with open(path, encoding="utf-8") as handle:
-        return yaml.load(handle, Loader=_Loader)  # noqa: S506 - _Loader derives from SafeLoader
+        return yaml.load(handle, Loader=_Loader)  # _Loader derives from SafeLoader
 
 
 def line_of(container, key) -> int | None:
