@@ -1,0 +1,130 @@
+"""The ``hrisim`` command line."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from .core.errors import DiagramError, SimulationError
+
+EXIT_INVALID = 2
+EXIT_FAILED = 1
+
+
+def _fail(exc: Exception, code: int) -> None:
+    click.secho("error:", fg="red", bold=True, err=True, nl=False)
+    text = str(exc)
+    click.echo((" " if "\n" not in text else "\n") + text, err=True)
+    sys.exit(code)
+
+
+def _load(diagram, variant, sets):
+    from .core.diagram import load
+
+    try:
+        return load(diagram, variant, list(sets))
+    except DiagramError as exc:
+        _fail(exc, EXIT_INVALID)
+
+
+variant_option = click.option("--variant", "-v", help="name of one of the diagram's variants")
+set_option = click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=VALUE",
+                          help="override a parameter (repeatable; also inside subsystems)")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="hrisim")
+def main():
+    """hrisim: block-diagram co-simulation of robots that work next to people."""
+
+
+@main.command()
+@click.argument("diagram", type=click.Path(dir_okay=False))
+@variant_option
+@set_option
+@click.option("--t-end", help="end time, e.g. 5 or '5 s'")
+@click.option("--method", help="solver: auto, cvodes, casadi-rk4, scipy, rk4, euler")
+@click.option("--step", help="fixed step, e.g. '1 ms'")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False),
+              help="result directory (default out/<diagram>[-<variant>])")
+@click.option("--no-plots", is_flag=True, help="do not draw the diagram's plots")
+@click.option("--log", "log_all", type=click.Choice(["all"]), help="log every output port")
+def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all):
+    """Simulate DIAGRAM and write signals.npz, signals.csv, manifest.json and plots."""
+    from .core.plotting import check_plots
+    from .core.results import atomic_directory, manifest
+
+    d = _load(diagram, variant, sets)
+    out = Path(out_dir or Path("out") / (Path(diagram).stem + (f"-{variant}" if variant else "")))
+    start = time.perf_counter()
+    try:
+        if not no_plots:
+            check_plots(d)
+        result = d.simulate(t_end=t_end, method=method, step=step, log=log_all)
+    except DiagramError as exc:
+        _fail(exc, EXIT_INVALID)
+    except (SimulationError, ValueError) as exc:
+        import json
+
+        with atomic_directory(out) as tmp:
+            (tmp / "manifest.json").write_text(json.dumps(
+                manifest(d, d.settings, "failed", str(exc), time.perf_counter() - start),
+                indent=2))
+        _fail(exc, EXIT_FAILED)
+    result.wall_time = time.perf_counter() - start
+    result.write(out, plots=not no_plots)
+    click.echo(f"{diagram}{' --variant ' + variant if variant else ''}: "
+               f"{len(result.time)} samples to t = {result.time[-1]:g} s with "
+               f"{result.method} in {result.wall_time:.2f} s -> {out}")
+
+
+@main.command()
+@click.argument("diagram", type=click.Path(dir_okay=False))
+@variant_option
+@set_option
+def check(diagram, variant, sets):
+    """Validate DIAGRAM; print its connections, execution order and sample rates."""
+    from .core.describe import describe_diagram
+
+    d = _load(diagram, variant, sets)
+    click.echo(describe_diagram(d))
+
+
+@main.command()
+@click.argument("name", required=False)
+def blocks(name):
+    """List the block types, or show NAME in full."""
+    from .core.describe import describe_block_type, list_block_types
+    from .core.registry import resolve
+
+    if name is None:
+        click.echo(list_block_types())
+        return
+    try:
+        click.echo(describe_block_type(resolve(name)))
+    except KeyError as exc:
+        _fail(Exception(exc.args[0]), EXIT_INVALID)
+
+
+@main.command()
+@click.argument("diagram", type=click.Path(dir_okay=False))
+@variant_option
+@set_option
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="picture file (.svg or .png)")
+def graph(diagram, variant, sets, output):
+    """Draw DIAGRAM as a picture: blocks, ports, wires, subsystems and sample rates."""
+    from .core.drawing import draw_diagram
+
+    d = _load(diagram, variant, sets)
+    if Path(output).suffix.lower() not in (".svg", ".png"):
+        _fail(Exception(f"{output}: the picture must be .svg or .png"), EXIT_INVALID)
+    engine = draw_diagram(d, output)
+    click.echo(f"{output} (drawn with {engine})")
+
+
+if __name__ == "__main__":
+    main()
