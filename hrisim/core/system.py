@@ -53,8 +53,11 @@ def _column_major(value: np.ndarray) -> np.ndarray:
 class System:
     """A checked diagram compiled into CasADi functions (stateless: runs keep their own state)."""
 
-    def __init__(self, graph: Graph, disabled: set[str], places: dict):
+    def __init__(self, graph: Graph, disabled: set[str], places: dict,
+                 perturbed: tuple[tuple[str, str], ...] = ()):
+        """``perturbed`` input ports get an additive symbol ``w`` (analysis points)."""
         self.graph = graph
+        self.perturbed = tuple(perturbed)
         self.blocks = graph.blocks
         self.disabled = set(disabled)
         self.places = places
@@ -105,6 +108,11 @@ class System:
         P = ca.SX.sym("p", self.p.size)
         E = ca.SX.sym("e", self.e.size)
         self.symbols = (t, X, Z, P, E)
+        self.w = Layout()
+        for name, port in self.perturbed:
+            self.w.add((name, port), self.blocks[name].in_size[port])
+        W = ca.SX.sym("w", self.w.size)
+        self.W = W
         signals: dict[tuple[str, str], ca.SX] = {}
         placeholders, raw, params = {}, {}, {}
 
@@ -119,8 +127,11 @@ class System:
             slots = self.graph.drivers[(name, port)]
             if (name, port) in self.graph.defaulted:
                 default = np.broadcast_to(self.blocks[name].d.inputs[port].default, (len(slots),))
-                return ca.DM(np.asarray(default, dtype=float))
-            return ca.vertcat(*(signals[(b, o)][i] for b, o, i in slots))
+                value = ca.DM(np.asarray(default, dtype=float))
+            else:
+                value = ca.vertcat(*(signals[(b, o)][i] for b, o, i in slots))
+            slot = self.w.slots.get((name, port))
+            return value + W[slot.slice] if slot else value
 
         for name, block in self.blocks.items():
             if not block.symbolic:
@@ -169,8 +180,8 @@ class System:
         self.Y = Y
         self.XDOT = ca.vertcat(*xdot) if xdot else ca.SX(0, 1)
         self.ZNEXT = ca.vertcat(*znext) if znext else ca.SX(0, 1)
-        args = [t, X, Z, P, E]
-        names = ["t", "x", "z", "p", "e"]
+        args = [t, X, Z, P, E, W] if self.w.size else [t, X, Z, P, E]
+        names = ["t", "x", "z", "p", "e", "w"][: len(args)]
         self.main = ca.Function("diagram", args, [Y, self.XDOT, self.ZNEXT], names,
                                 ["y", "xdot", "znext"])
         self.opaque_inputs = {}
