@@ -1,0 +1,612 @@
+/*
+ * FMI 2.0 Model Exchange and Co-Simulation wrapper around a CasADi-generated ODE
+ *
+ *     xdot = ode(x, u, p),    y = out(x, u, p)
+ *
+ * The model-specific part (sizes, names, start values, GUID and the names of the
+ * generated CasADi functions) comes from fmu_model.h, written by hrisim.fmus.export.
+ * The CasADi source is compiled as part of this translation unit with hidden
+ * visibility, so that whatever the build flags only the fmi2* functions are exported.
+ *
+ * All variables are Reals whose value reference is their index in one array:
+ *
+ *     x[NX] | der(x)[NX] | u[NU] | y[NY] | p[NP] | cs_step
+ *
+ * Co-simulation integrates with the classical Runge-Kutta method (RK4) at the fixed
+ * internal step cs_step, inputs held constant over the communication step; the last
+ * sub-step is shortened so that every step ends exactly on the communication point.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "fmu_model.h"
+
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+#include MODEL_CASADI_SOURCE
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif
+
+#define VR_X 0
+#define VR_DX (VR_X + NX)
+#define VR_U (VR_DX + NX)
+#define VR_Y (VR_U + NU)
+#define VR_P (VR_Y + NY)
+#define VR_STEP (VR_P + NP)
+#define NV (VR_STEP + 1)
+
+#define MAX2(a, b) ((a) > (b) ? (a) : (b))
+#define SZ_ARG MAX2(MODEL_ODE_SZ_ARG, MODEL_OUT_SZ_ARG)
+#define SZ_RES MAX2(MODEL_ODE_SZ_RES, MODEL_OUT_SZ_RES)
+#define SZ_IW MAX2(MODEL_ODE_SZ_IW, MODEL_OUT_SZ_IW)
+#define SZ_W MAX2(MODEL_ODE_SZ_W, MODEL_OUT_SZ_W)
+
+/* Modes of the FMI 2.0 state machine, as bit flags. */
+enum {
+    INSTANTIATED = 1 << 0,
+    INITIALIZATION = 1 << 1,
+    EVENT = 1 << 2,
+    CONTINUOUS = 1 << 3,
+    STEP_COMPLETE = 1 << 4,
+    TERMINATED = 1 << 5
+};
+
+#define ANY_MODE (INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS | STEP_COMPLETE | TERMINATED)
+#define GET_MODES (INITIALIZATION | EVENT | CONTINUOUS | STEP_COMPLETE | TERMINATED)
+#define SET_MODES (INSTANTIATED | INITIALIZATION | EVENT | CONTINUOUS | STEP_COMPLETE)
+
+/* Everything fmi2GetFMUstate saves; also the layout of a serialised state. */
+typedef struct {
+    char guid[sizeof(MODEL_GUID)];
+    int type;
+    int mode;
+    double time;
+    double v[NV];
+} Snapshot;
+
+typedef struct {
+    Snapshot s;
+    int stale; /* der(x) and y are out of date */
+    int log_calls;
+    char *name;
+    fmi2CallbackFunctions cb;
+    double k[4][NX];
+    double xt[NX];
+    const casadi_real *arg[SZ_ARG];
+    casadi_real *res[SZ_RES];
+    casadi_int iw[SZ_IW + 1];
+    casadi_real w[SZ_W + 1];
+} Instance;
+
+/* Report an error through the logger callback; returns fmi2Error. */
+static fmi2Status error(const Instance *m, const char *fmt, ...) {
+    char buf[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    m->cb.logger(m->cb.componentEnvironment, m->name, fmi2Error, "logStatusError", buf);
+    return fmi2Error;
+}
+
+static const char *mode_name(int mode) {
+    switch (mode) {
+    case INSTANTIATED: return "Instantiated";
+    case INITIALIZATION: return "Initialization Mode";
+    case EVENT: return "Event Mode";
+    case CONTINUOUS: return "Continuous-Time Mode";
+    case STEP_COMPLETE: return "Step Complete";
+    default: return "Terminated";
+    }
+}
+
+/* Check that fname may be called in the current mode (and for this FMU type). */
+static int allowed(Instance *m, int modes, int type, const char *fname) {
+    if (!m) return 0;
+    if (m->log_calls) m->cb.logger(m->cb.componentEnvironment, m->name, fmi2OK, "logCalls", fname);
+    if (type >= 0 && m->s.type != type) {
+        error(m, "%s: not available in %s", fname,
+              m->s.type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation");
+        return 0;
+    }
+    if (!(m->s.mode & modes)) {
+        error(m, "%s: illegal call in %s", fname, mode_name(m->s.mode));
+        return 0;
+    }
+    return 1;
+}
+
+#define CHECK(modes, type, fname) \
+    if (!allowed((Instance *)c, (modes), (type), (fname))) return fmi2Error; \
+    Instance *m = (Instance *)c
+
+static void set_args(Instance *m, const double *x) {
+    m->arg[0] = x;
+    m->arg[1] = m->s.v + VR_U;
+    m->arg[2] = m->s.v + VR_P;
+}
+
+static void eval_ode(Instance *m, const double *x, double *dx) {
+    set_args(m, x);
+    m->res[0] = dx;
+    MODEL_ODE(m->arg, m->res, m->iw, m->w, 0);
+}
+
+/* Bring der(x) and y up to date. */
+static void refresh(Instance *m) {
+    if (!m->stale) return;
+    eval_ode(m, m->s.v + VR_X, m->s.v + VR_DX);
+    set_args(m, m->s.v + VR_X);
+    m->res[0] = m->s.v + VR_Y;
+    MODEL_OUT(m->arg, m->res, m->iw, m->w, 0);
+    m->stale = 0;
+}
+
+static void rk4(Instance *m, double h) {
+    double *x = m->s.v + VR_X;
+    int i;
+    eval_ode(m, x, m->k[0]);
+    for (i = 0; i < NX; i++) m->xt[i] = x[i] + 0.5 * h * m->k[0][i];
+    eval_ode(m, m->xt, m->k[1]);
+    for (i = 0; i < NX; i++) m->xt[i] = x[i] + 0.5 * h * m->k[1][i];
+    eval_ode(m, m->xt, m->k[2]);
+    for (i = 0; i < NX; i++) m->xt[i] = x[i] + h * m->k[2][i];
+    eval_ode(m, m->xt, m->k[3]);
+    for (i = 0; i < NX; i++)
+        x[i] += h / 6.0 * (m->k[0][i] + 2.0 * (m->k[1][i] + m->k[2][i]) + m->k[3][i]);
+}
+
+static void set_start_values(Instance *m) {
+    memcpy(m->s.v, model_start, sizeof m->s.v);
+    m->s.time = 0.0;
+    m->s.mode = INSTANTIATED;
+    m->stale = 1;
+}
+
+/* Modes in which the variable with value reference vr may be set. */
+static int settable_modes(fmi2ValueReference vr) {
+    if (vr < VR_DX) return INSTANTIATED | INITIALIZATION;
+    if (vr >= VR_U && vr < VR_Y) return SET_MODES;
+    if (vr >= VR_P && vr < VR_STEP) return INSTANTIATED | INITIALIZATION | EVENT | STEP_COMPLETE;
+    if (vr == VR_STEP) return INSTANTIATED | INITIALIZATION;
+    return 0;
+}
+
+static fmi2Status check_refs(Instance *m, const char *fname, const fmi2ValueReference vr[],
+                             size_t nvr, const void *value, fmi2ValueReference nref) {
+    size_t i;
+    if (nvr > 0 && (!vr || !value)) return error(m, "%s: NULL array argument", fname);
+    for (i = 0; i < nvr; i++)
+        if (vr[i] >= nref) return error(m, "%s: unknown value reference %u", fname, vr[i]);
+    return fmi2OK;
+}
+
+/* ---- Common functions ---------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    size_t i;
+    CHECK(ANY_MODE, -1, "fmi2SetDebugLogging");
+    if (nCategories > 0 && !categories) return error(m, "fmi2SetDebugLogging: NULL categories");
+    for (i = 0; i < nCategories; i++) {
+        if (!categories[i] || (strcmp(categories[i], "logCalls") != 0
+                               && strcmp(categories[i], "logStatusError") != 0))
+            return error(m, "fmi2SetDebugLogging: unknown log category %s",
+                         categories[i] ? categories[i] : "(null)");
+    }
+    /* Errors are always reported; logCalls is the only category that can be switched. */
+    if (nCategories == 0) m->log_calls = loggingOn;
+    for (i = 0; i < nCategories; i++)
+        if (strcmp(categories[i], "logCalls") == 0) m->log_calls = loggingOn;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+    Instance tmp, *m;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (!functions || !functions->logger || !functions->allocateMemory || !functions->freeMemory)
+        return NULL;
+    tmp.cb = *functions;
+    tmp.name = (char *)(instanceName ? instanceName : "");
+    if (!instanceName || !*instanceName) {
+        error(&tmp, "fmi2Instantiate: missing instance name");
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        error(&tmp, "fmi2Instantiate: GUID %s does not match %s", fmuGUID ? fmuGUID : "(null)",
+              MODEL_GUID);
+        return NULL;
+    }
+    if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
+        error(&tmp, "fmi2Instantiate: unknown FMU type %d", (int)fmuType);
+        return NULL;
+    }
+    m = (Instance *)functions->allocateMemory(1, sizeof(Instance));
+    if (m) m->name = (char *)functions->allocateMemory(strlen(instanceName) + 1, 1);
+    if (!m || !m->name) {
+        if (m) functions->freeMemory(m);
+        error(&tmp, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    strcpy(m->name, instanceName);
+    m->cb = *functions;
+    m->log_calls = loggingOn;
+    memcpy(m->s.guid, MODEL_GUID, sizeof m->s.guid);
+    m->s.type = fmuType;
+    set_start_values(m);
+    return m;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Instance *m = (Instance *)c;
+    if (!m) return;
+    m->cb.freeMemory(m->name);
+    m->cb.freeMemory(m);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined,
+                               fmi2Real stopTime) {
+    CHECK(INSTANTIATED, -1, "fmi2SetupExperiment");
+    (void)toleranceDefined;
+    (void)tolerance;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    m->s.time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    CHECK(INSTANTIATED, -1, "fmi2EnterInitializationMode");
+    m->s.mode = INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    CHECK(INITIALIZATION, -1, "fmi2ExitInitializationMode");
+    refresh(m);
+    m->s.mode = m->s.type == fmi2ModelExchange ? EVENT : STEP_COMPLETE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    CHECK(EVENT | CONTINUOUS | STEP_COMPLETE, -1, "fmi2Terminate");
+    m->s.mode = TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    CHECK(ANY_MODE, -1, "fmi2Reset");
+    set_start_values(m);
+    return fmi2OK;
+}
+
+/* ---- Getting and setting variable values ----------------------------------------- */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    size_t i;
+    CHECK(GET_MODES, -1, "fmi2GetReal");
+    if (check_refs(m, "fmi2GetReal", vr, nvr, value, NV) != fmi2OK) return fmi2Error;
+    refresh(m);
+    for (i = 0; i < nvr; i++) value[i] = m->s.v[vr[i]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    size_t i;
+    CHECK(SET_MODES, -1, "fmi2SetReal");
+    if (check_refs(m, "fmi2SetReal", vr, nvr, value, NV) != fmi2OK) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        if (!(settable_modes(vr[i]) & m->s.mode))
+            return error(m, "fmi2SetReal: %s (value reference %u) cannot be set in %s",
+                         model_names[vr[i]], vr[i], mode_name(m->s.mode));
+        if (vr[i] == VR_STEP && !(value[i] > 0.0 && isfinite(value[i])))
+            return error(m, "fmi2SetReal: cs_step must be positive, got %g", value[i]);
+    }
+    for (i = 0; i < nvr; i++) m->s.v[vr[i]] = value[i];
+    if (nvr > 0) m->stale = 1;
+    return fmi2OK;
+}
+
+/* The model has Real variables only: any other value reference is unknown. */
+#define NO_VARIABLES(fname, modes, value)                               \
+    CHECK(modes, -1, fname);                                            \
+    return check_refs(m, fname, vr, nvr, value, 0)
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+    NO_VARIABLES("fmi2GetInteger", GET_MODES, value);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+    NO_VARIABLES("fmi2GetBoolean", GET_MODES, value);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    NO_VARIABLES("fmi2GetString", GET_MODES, value);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+    NO_VARIABLES("fmi2SetInteger", SET_MODES, value);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+    NO_VARIABLES("fmi2SetBoolean", SET_MODES, value);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    NO_VARIABLES("fmi2SetString", SET_MODES, value);
+}
+
+/* ---- FMU state ------------------------------------------------------------------ */
+
+static fmi2Status check_snapshot(Instance *m, const char *fname, const Snapshot *s) {
+    if (!s) return error(m, "%s: NULL FMU state", fname);
+    if (memcmp(s->guid, MODEL_GUID, sizeof s->guid) != 0 || s->type != m->s.type)
+        return error(m, "%s: the FMU state belongs to another FMU or FMU type", fname);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    CHECK(ANY_MODE, -1, "fmi2GetFMUstate");
+    if (!FMUstate) return error(m, "fmi2GetFMUstate: NULL argument");
+    if (!*FMUstate) *FMUstate = m->cb.allocateMemory(1, sizeof(Snapshot));
+    if (!*FMUstate) return error(m, "fmi2GetFMUstate: out of memory");
+    memcpy(*FMUstate, &m->s, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    CHECK(ANY_MODE, -1, "fmi2SetFMUstate");
+    if (check_snapshot(m, "fmi2SetFMUstate", FMUstate) != fmi2OK) return fmi2Error;
+    memcpy(&m->s, FMUstate, sizeof(Snapshot));
+    m->stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    CHECK(ANY_MODE, -1, "fmi2FreeFMUstate");
+    if (FMUstate && *FMUstate) {
+        m->cb.freeMemory(*FMUstate);
+        *FMUstate = NULL;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    CHECK(ANY_MODE, -1, "fmi2SerializedFMUstateSize");
+    (void)FMUstate;
+    if (!size) return error(m, "fmi2SerializedFMUstateSize: NULL argument");
+    *size = sizeof(Snapshot);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+                                 fmi2Byte serializedState[], size_t size) {
+    CHECK(ANY_MODE, -1, "fmi2SerializeFMUstate");
+    if (check_snapshot(m, "fmi2SerializeFMUstate", FMUstate) != fmi2OK) return fmi2Error;
+    if (!serializedState || size != sizeof(Snapshot))
+        return error(m, "fmi2SerializeFMUstate: buffer must hold %u bytes",
+                     (unsigned)sizeof(Snapshot));
+    memcpy(serializedState, FMUstate, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+                                   size_t size, fmi2FMUstate *FMUstate) {
+    Snapshot s;
+    CHECK(ANY_MODE, -1, "fmi2DeSerializeFMUstate");
+    if (!serializedState || !FMUstate || size != sizeof(Snapshot))
+        return error(m, "fmi2DeSerializeFMUstate: expected %u bytes, got %u",
+                     (unsigned)sizeof(Snapshot), (unsigned)size);
+    memcpy(&s, serializedState, sizeof s);
+    if (check_snapshot(m, "fmi2DeSerializeFMUstate", &s) != fmi2OK) return fmi2Error;
+    if (!*FMUstate) *FMUstate = m->cb.allocateMemory(1, sizeof(Snapshot));
+    if (!*FMUstate) return error(m, "fmi2DeSerializeFMUstate: out of memory");
+    memcpy(*FMUstate, &s, sizeof s);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[]) {
+    CHECK(ANY_MODE, -1, "fmi2GetDirectionalDerivative");
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown;
+    (void)dvKnown, (void)dvUnknown;
+    return error(m, "fmi2GetDirectionalDerivative: not provided "
+                    "(providesDirectionalDerivative=\"false\")");
+}
+
+/* ---- Model Exchange --------------------------------------------------------------- */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    CHECK(EVENT | CONTINUOUS, fmi2ModelExchange, "fmi2EnterEventMode");
+    m->s.mode = EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
+    CHECK(EVENT, fmi2ModelExchange, "fmi2NewDiscreteStates");
+    if (!eventInfo) return error(m, "fmi2NewDiscreteStates: NULL argument");
+    memset(eventInfo, 0, sizeof *eventInfo);
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    CHECK(EVENT, fmi2ModelExchange, "fmi2EnterContinuousTimeMode");
+    m->s.mode = CONTINUOUS;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
+                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation) {
+    CHECK(CONTINUOUS, fmi2ModelExchange, "fmi2CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!enterEventMode || !terminateSimulation)
+        return error(m, "fmi2CompletedIntegratorStep: NULL argument");
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    CHECK(EVENT | CONTINUOUS, fmi2ModelExchange, "fmi2SetTime");
+    m->s.time = time;
+    return fmi2OK;
+}
+
+static fmi2Status check_nx(Instance *m, const char *fname, const void *array, size_t n,
+                           size_t expected) {
+    if (n > 0 && !array) return error(m, "%s: NULL array argument", fname);
+    if (n != expected)
+        return error(m, "%s: expected %u values, got %u", fname, (unsigned)expected, (unsigned)n);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    CHECK(CONTINUOUS, fmi2ModelExchange, "fmi2SetContinuousStates");
+    if (check_nx(m, "fmi2SetContinuousStates", x, nx, NX) != fmi2OK) return fmi2Error;
+    memcpy(m->s.v + VR_X, x, NX * sizeof(double));
+    m->stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    CHECK(EVENT | CONTINUOUS | TERMINATED, fmi2ModelExchange, "fmi2GetDerivatives");
+    if (check_nx(m, "fmi2GetDerivatives", derivatives, nx, NX) != fmi2OK) return fmi2Error;
+    refresh(m);
+    memcpy(derivatives, m->s.v + VR_DX, NX * sizeof(double));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    CHECK(INITIALIZATION | EVENT | CONTINUOUS | TERMINATED, fmi2ModelExchange,
+          "fmi2GetEventIndicators");
+    return check_nx(m, "fmi2GetEventIndicators", eventIndicators, ni, 0);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    CHECK(INITIALIZATION | EVENT | CONTINUOUS | TERMINATED, fmi2ModelExchange,
+          "fmi2GetContinuousStates");
+    if (check_nx(m, "fmi2GetContinuousStates", x, nx, NX) != fmi2OK) return fmi2Error;
+    memcpy(x, m->s.v + VR_X, NX * sizeof(double));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    size_t i;
+    CHECK(INSTANTIATED | EVENT | CONTINUOUS | TERMINATED, fmi2ModelExchange,
+          "fmi2GetNominalsOfContinuousStates");
+    if (check_nx(m, "fmi2GetNominalsOfContinuousStates", x_nominal, nx, NX) != fmi2OK)
+        return fmi2Error;
+    for (i = 0; i < NX; i++) x_nominal[i] = 1.0;
+    return fmi2OK;
+}
+
+/* ---- Co-Simulation ---------------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    CHECK(INSTANTIATED | INITIALIZATION | STEP_COMPLETE, fmi2CoSimulation,
+          "fmi2SetRealInputDerivatives");
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return error(m, "fmi2SetRealInputDerivatives: inputs are held constant "
+                    "(canInterpolateInputs=\"false\")");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[]) {
+    CHECK(STEP_COMPLETE | TERMINATED, fmi2CoSimulation, "fmi2GetRealOutputDerivatives");
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return error(m, "fmi2GetRealOutputDerivatives: not provided "
+                    "(maxOutputDerivativeOrder=\"0\")");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    const double t = currentCommunicationPoint, H = communicationStepSize;
+    double h;
+    long long i, n;
+    CHECK(STEP_COMPLETE, fmi2CoSimulation, "fmi2DoStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!(H > 0.0))
+        return error(m, "fmi2DoStep: communication step size must be positive, got %g", H);
+    if (fabs(t - m->s.time) > 1e-9 * MAX2(1.0, fabs(t)))
+        return error(m, "fmi2DoStep: communication point %.17g differs from the FMU time %.17g",
+                     t, m->s.time);
+    /* n - 1 full sub-steps, then one of length in (0, cs_step] up to exactly t + H */
+    h = m->s.v[VR_STEP];
+    if (!(H / h < 1e12))
+        return error(m, "fmi2DoStep: step size %g needs too many sub-steps of %g", H, h);
+    n = (long long)ceil(H / h - 1e-9);
+    if (n < 1) n = 1;
+    for (i = 0; i < n - 1; i++) rk4(m, h);
+    rk4(m, H - (double)(n - 1) * h);
+    m->s.time = t + H;
+    m->stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    CHECK(STEP_COMPLETE, fmi2CoSimulation, "fmi2CancelStep");
+    return error(m, "fmi2CancelStep: fmi2DoStep never returns fmi2Pending");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    CHECK(STEP_COMPLETE | TERMINATED, fmi2CoSimulation, "fmi2GetStatus");
+    (void)s, (void)value;
+    return error(m, "fmi2GetStatus: fmi2DoStep never returns fmi2Pending");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    CHECK(STEP_COMPLETE | TERMINATED, fmi2CoSimulation, "fmi2GetRealStatus");
+    if (s != fmi2LastSuccessfulTime || !value)
+        return error(m, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is available");
+    *value = m->s.time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    CHECK(STEP_COMPLETE | TERMINATED, fmi2CoSimulation, "fmi2GetIntegerStatus");
+    (void)s, (void)value;
+    return error(m, "fmi2GetIntegerStatus: no integer status is defined");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    CHECK(STEP_COMPLETE | TERMINATED, fmi2CoSimulation, "fmi2GetBooleanStatus");
+    if (s != fmi2Terminated || !value)
+        return error(m, "fmi2GetBooleanStatus: only fmi2Terminated is available");
+    *value = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    CHECK(STEP_COMPLETE | TERMINATED, fmi2CoSimulation, "fmi2GetStringStatus");
+    (void)s, (void)value;
+    return error(m, "fmi2GetStringStatus: no string status is defined");
+}

@@ -1,0 +1,186 @@
+"""Validate and describe an FMU without instantiating it."""
+
+from __future__ import annotations
+
+import pathlib
+import re
+import zipfile
+
+import fmpy
+from fmpy.validation import validate_fmu
+
+_INDEXED = re.compile(r"(.*)\[(\d+(?:,\d+)*)\](\)?)")
+_SHOWN_STARTS = 4
+
+
+class FmuError(RuntimeError):
+    """A file that cannot be used as an FMU, with the reason in the message."""
+
+
+def _read(path):
+    """The model description and the archive's file names; raises FmuError."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FmuError(f"{path}: no such file")
+    if not zipfile.is_zipfile(path):
+        raise FmuError(f"{path} is not an FMU: not a zip archive")
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+    if "modelDescription.xml" not in names:
+        raise FmuError(f"{path} is not an FMU: no modelDescription.xml in the archive")
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises bare Exceptions for unreadable XML
+        raise FmuError(f"{path}: unreadable modelDescription.xml: {exc}") from exc
+    return md, names
+
+
+def _platform_problem(md, names) -> str | None:
+    """A message if no interface has a binary for the running platform."""
+    platform = fmpy.platform if md.fmiVersion in ("1.0", "2.0") else fmpy.platform_tuple
+    ids = {i.modelIdentifier for i in (md.modelExchange, md.coSimulation) if i is not None}
+    if any(f"binaries/{platform}/{i}{fmpy.sharedLibraryExtension}" in names for i in ids):
+        return None
+    hint = "; it has sources: rebuild with `fmpy compile`" if any(
+        n.startswith("sources/") for n in names) else ""
+    return f"no binary for this platform ({platform}){hint}"
+
+
+def check_fmu(path):
+    """Read an FMU's model description and make sure it can run here.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    fmpy.model_description.ModelDescription
+        The model description (not validated; see `describe_fmu`).
+
+    Raises
+    ------
+    FmuError
+        If the file is not a zip archive, has no or an unreadable ``modelDescription.xml``,
+        or has no binary for the running platform.
+    """
+    md, names = _read(path)
+    problem = _platform_problem(md, names)
+    if problem:
+        raise FmuError(f"{path}: {problem}")
+    return md
+
+
+def _groups(variables):
+    """Variables grouped into vectors by name: ``q[1]``, ``q[2]`` -> ``q``."""
+    groups: dict[str, list] = {}
+    for v in variables:
+        m = _INDEXED.fullmatch(v.name)
+        base, index = (m[1] + m[3], m[2]) if m else (v.name, None)
+        groups.setdefault(base, []).append((index, v))
+    return groups
+
+
+def _label(base, members) -> str:
+    indices = [i for i, _ in members]
+    if indices == [None]:
+        return base
+    if indices == [str(k) for k in range(1, len(indices) + 1)]:
+        return f"{base} ({len(indices)})"
+    return f"{base} ({len(indices)}: [{'; '.join(map(str, indices))}])"
+
+
+def _joined(values) -> str:
+    unique = list(dict.fromkeys(str(v) for v in values if v is not None))
+    return "/".join(unique) or "-"
+
+
+def _starts(members) -> str:
+    starts = [v.start for _, v in members]
+    if all(s is None for s in starts):
+        return "-"
+    shown = ["?" if s is None else str(s) for s in starts[:_SHOWN_STARTS]]
+    if len(starts) > _SHOWN_STARTS:
+        shown.append("...")
+    return shown[0] if len(starts) == 1 else "[" + ", ".join(shown) + "]"
+
+
+def _table(rows) -> list[str]:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+
+
+def _base(name) -> str:
+    m = _INDEXED.fullmatch(name)
+    return m[1] + m[3] if m else name
+
+
+def _feedthrough(md) -> str:
+    """Which outputs depend directly on which inputs (by vector name)."""
+    pairs: dict[str, list[str]] = {}
+    for unknown in md.outputs:
+        if unknown.dependencies is None:
+            inputs = ["all inputs"]
+        else:
+            inputs = [_base(d.name) for d in unknown.dependencies if d.causality == "input"]
+        if inputs:
+            deps = pairs.setdefault(_base(unknown.variable.name), [])
+            deps += [i for i in inputs if i not in deps]
+    return "; ".join(f"{o} <- {', '.join(i)}" for o, i in pairs.items()) or "none"
+
+
+def describe_fmu(path) -> str:
+    """Validate an FMU and describe it, without instantiating it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    str
+        A multi-line report: FMI version, interfaces and capabilities, platforms, sources,
+        states, variables grouped into vectors by name (``q[1..3]`` -> ``q (3)``) with
+        causality, variability, initial, start and unit, direct feedthrough, and the
+        problems found by ``fmpy.validation.validate_fmu`` and the platform check.
+
+    Raises
+    ------
+    FmuError
+        If the file is not a zip archive or has no readable ``modelDescription.xml``.
+    """
+    md, names = _read(path)
+    problems = list(validate_fmu(str(path)))
+    platform_problem = _platform_problem(md, names)
+    if platform_problem:
+        problems.append(platform_problem)
+    lines = [f"FMU {pathlib.Path(path).name}: {md.modelName} (FMI {md.fmiVersion})"]
+    if md.description:
+        lines.append(f"  {md.description}")
+    lines += [f"guid: {md.guid}", f"generated by: {md.generationTool or '-'}"]
+    for label, interface in (("Model Exchange", md.modelExchange),
+                             ("Co-Simulation", md.coSimulation)):
+        if interface is not None:
+            caps = [a for a in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate",
+                                "canSerializeFMUstate", "providesDirectionalDerivative")
+                    if getattr(interface, a, False)]
+            lines.append(f"{label}: {interface.modelIdentifier} ({', '.join(caps) or '-'})")
+    platforms = sorted({n.split("/")[1] for n in names
+                        if n.startswith("binaries/") and n.count("/") >= 2 and n[-1] != "/"})
+    sources = [n[len("sources/"):] for n in names if n.startswith("sources/") and n[-1] != "/"]
+    lines += [f"platforms: {', '.join(platforms) or 'none'}",
+              f"sources: {', '.join(sources) or 'none'}"]
+    states = _groups([d.variable.derivative for d in md.derivatives if d.variable.derivative])
+    lines.append(f"states: {', '.join(_label(b, m) for b, m in states.items()) or 'none'}")
+    rows = [("variable", "causality", "variability", "initial", "start", "unit")]
+    for base, members in _groups(md.modelVariables).items():
+        vs = [v for _, v in members]
+        rows.append((_label(base, members), _joined(v.causality for v in vs),
+                     _joined(v.variability for v in vs), _joined(v.initial for v in vs),
+                     _starts(members), _joined(v.unit for v in vs)))
+    lines += ["variables:", *_table(rows), f"direct feedthrough: {_feedthrough(md)}"]
+    lines.append(f"problems: {len(problems)}")
+    lines += [f"  - {p}" for p in problems]
+    return "\n".join(lines)

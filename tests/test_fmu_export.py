@@ -1,0 +1,374 @@
+"""FMI 2.0 export of CasADi ODE models: validation, simulation accuracy, FMI behaviour."""
+
+import shutil
+import subprocess
+import zipfile
+
+import casadi as ca
+import fmpy
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.build import build_platform_binary
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Model,
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.validation import validate_fmu
+from hrisim.fmus.export import build_fingerprint, export_fmu
+from hrisim.fmus.inspect import FmuError, check_fmu, describe_fmu
+from hrisim.fmus.spec import FmuModelSpec
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
+                                reason="gcc is needed to compile FMU binaries")
+
+MSD_P0 = np.array([1.0, 0.3, 4.0])  # mass, damping, stiffness
+
+
+def msd_spec(p0=MSD_P0):
+    """Mass-spring-damper driven by a force; energy and net force as extra outputs."""
+    x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("p", 3)
+    m, c, k = p[0], p[1], p[2]
+    fnet = u[0] - c * x[1] - k * x[0]
+    ode = ca.Function("ode", [x, u, p], [ca.vertcat(x[1], fnet / m)])
+    energy = 0.5 * k * x[0] ** 2 + 0.5 * m * x[1] ** 2
+    out = ca.Function("out", [x, u, p], [ca.vertcat(x[0], x[1], energy, fnet)])
+    return FmuModelSpec(
+        "mass spring damper", "Mass-spring-damper", ode, out, ["pos", "vel"], [1.0, 0.0],
+        ["force"], [0.0], ["pos", "vel", "energy", "fnet"], ["m", "c", "k"], p0,
+        units={"pos": "m", "vel": "m/s", "force": "N", "m": "kg", "cs_step": "s"})
+
+
+def pendulums_rhs(q, qdot, tau, g, d, k, sin=np.sin):
+    return tau - g * sin(q) - d * qdot - k * (q - q[::-1])
+
+
+def pendulums_spec():
+    """Two pendulums coupled by a spring, with vector names q, qdot, tau, ee."""
+    x, tau, p = ca.SX.sym("x", 4), ca.SX.sym("tau", 2), ca.SX.sym("p", 3)
+    q, qdot = x[:2], x[2:]
+    qddot = pendulums_rhs(q, qdot, tau, p[0], p[1], p[2], sin=ca.sin)
+    ode = ca.Function("ode", [x, tau, p], [ca.vertcat(qdot, qddot)])
+    ee = ca.vertcat(ca.sin(q[0]), -ca.cos(q[0]))
+    out = ca.Function("out", [x, tau, p], [ca.vertcat(x, ee)])
+    return FmuModelSpec(
+        "pendulums", "Two coupled pendulums", ode, out,
+        ["q[1]", "q[2]", "qdot[1]", "qdot[2]"], [0.5, -0.2, 0.0, 0.1],
+        ["tau[1]", "tau[2]"], [0.0, 0.0],
+        ["q[1]", "q[2]", "qdot[1]", "qdot[2]", "ee[1]", "ee[2]"], ["g", "d", "k"],
+        [9.81, 0.1, 2.0])
+
+
+@pytest.fixture(scope="module")
+def msd(tmp_path_factory):
+    return export_fmu(msd_spec(), tmp_path_factory.mktemp("msd") / "msd.fmu")
+
+
+@pytest.fixture(scope="module")
+def pendulums(tmp_path_factory):
+    return export_fmu(pendulums_spec(), tmp_path_factory.mktemp("pend") / "pendulums.fmu")
+
+
+def msd_exact(t, x0, force, m, c, k):
+    """Closed-form solution of the linear mass-spring-damper under a constant force."""
+    a = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, force / m], [0.0, 0.0, 0.0]])
+    return np.array([(expm(a * ti) @ np.r_[x0, 1.0])[:2] for ti in t])
+
+
+class Log:
+    """FMI callbacks that record the log messages."""
+
+    def __init__(self):
+        self.messages = []
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+
+    def _log(self, env, name, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+
+def instance(path, unzipdir, cls=FMU2Slave, name="inst", log=None, start=None):
+    """An instance in Step Complete (CS) or Continuous-Time Mode (ME)."""
+    md = read_model_description(path)
+    interface = md.coSimulation if cls is FMU2Slave else md.modelExchange
+    fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=interface.modelIdentifier,
+              instanceName=name)
+    fmu.instantiate(callbacks=log.callbacks if log else None)
+    fmu.vrs = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.setupExperiment(startTime=0.0)
+    for key, value in (start or {}).items():
+        fmu.setReal([fmu.vrs[key]], [value])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    if cls is FMU2Model:
+        fmu.newDiscreteStates()
+        fmu.enterContinuousTimeMode()
+    return fmu
+
+
+def run(fmu, names, t0, n, h):
+    """Step a co-simulation instance n times; returns the values after each step."""
+    vrs = [fmu.vrs[k] for k in names]
+    out = []
+    for i in range(n):
+        fmu.doStep(t0 + i * h, h)
+        out.append(fmu.getReal(vrs))
+    return np.array(out)
+
+
+def test_validates_with_no_problems(msd, pendulums):
+    assert validate_fmu(str(msd)) == []
+    assert validate_fmu(str(pendulums)) == []
+
+
+def test_model_structure(pendulums, msd):
+    md = read_model_description(pendulums)
+    variables = {v.name: v for v in md.modelVariables}
+    assert variables["q[1]"].causality == "output"
+    assert variables["der(qdot[2])"].derivative.name == "qdot[2]"
+    assert variables["g"].variability == "tunable"
+    assert variables["cs_step"].variability == "fixed"
+    deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
+    assert deps["ee[1]"] == deps["ee[2]"] == ["q[1]"]
+    assert deps["qdot[1]"] == ["qdot[1]"]
+    ders = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.derivatives}
+    assert ders["der(q[2])"] == ["qdot[2]"]
+    assert ders["der(qdot[1])"] == ["q[1]", "q[2]", "qdot[1]", "tau[1]"]
+    outputs = {u.variable.name: sorted(d.name for d in u.dependencies)
+               for u in read_model_description(msd).outputs}
+    assert outputs["fnet"] == ["force", "pos", "vel"]
+    assert outputs["energy"] == ["pos", "vel"]
+
+
+def test_start_values_written_exactly(tmp_path):
+    spec = msd_spec(p0=np.array([1.0 / 3.0, 0.1, np.pi]))
+    md = read_model_description(export_fmu(spec, tmp_path / "m.fmu"))
+    starts = {v.name: v.start for v in md.modelVariables}
+    assert float(starts["m"]) == 1.0 / 3.0 and float(starts["k"]) == np.pi
+
+
+@pytest.mark.parametrize("fmi_type", ["ModelExchange", "CoSimulation"])
+def test_msd_matches_closed_form(msd, fmi_type):
+    m, c, k, force = 2.0, 0.5, 9.0, 1.5
+    result = simulate_fmu(msd, fmi_type=fmi_type, solver="CVode", relative_tolerance=1e-11,
+                          stop_time=3.0, output_interval=0.0025, output=["pos", "vel", "fnet"],
+                          start_values={"m": m, "c": c, "k": k, "force": force})
+    exact = msd_exact(result["time"], [1.0, 0.0], force, m, c, k)
+    assert np.max(np.abs(result["pos"] - exact[:, 0])) < 1e-6
+    assert np.max(np.abs(result["vel"] - exact[:, 1])) < 1e-6
+    fnet = force - c * result["vel"] - k * result["pos"]
+    np.testing.assert_allclose(result["fnet"], fnet, atol=1e-12)
+
+
+def test_cs_step_is_a_start_value(msd):
+    errors = []
+    for cs_step in (1e-3, 1e-2):
+        result = simulate_fmu(msd, fmi_type="CoSimulation", stop_time=3.0, output_interval=0.01,
+                              output=["pos"], start_values={"cs_step": cs_step})
+        exact = msd_exact(result["time"], [1.0, 0.0], 0.0, *MSD_P0)
+        errors.append(np.max(np.abs(result["pos"] - exact[:, 0])))
+    assert errors[0] < 1e-11 < errors[1] < 1e-6  # RK4: error ~ cs_step**4
+
+
+@pytest.mark.parametrize("fmi_type", ["ModelExchange", "CoSimulation"])
+def test_pendulums_match_solve_ivp(pendulums, fmi_type):
+    tau, g, d, k = np.array([0.3, -0.2]), 9.81, 0.4, 1.5
+    names = ["q[1]", "q[2]", "qdot[1]", "qdot[2]"]
+    result = simulate_fmu(
+        pendulums, fmi_type=fmi_type, solver="CVode", relative_tolerance=1e-11, stop_time=2.0,
+        output_interval=0.01, output=names + ["ee[1]", "ee[2]"],
+        start_values={"tau[1]": tau[0], "tau[2]": tau[1], "d": d, "k": k})
+
+    def rhs(_, x):
+        return np.r_[x[2:], pendulums_rhs(x[:2], x[2:], tau, g, d, k)]
+
+    ref = solve_ivp(rhs, (0.0, 2.0), [0.5, -0.2, 0.0, 0.1], method="DOP853", rtol=1e-12,
+                    atol=1e-12, t_eval=result["time"]).y
+    for i, name in enumerate(names):
+        assert np.max(np.abs(result[name] - ref[i])) < 1e-6, name
+    np.testing.assert_allclose(result["ee[1]"], np.sin(result["q[1]"]), atol=1e-15)
+    np.testing.assert_allclose(result["ee[2]"], -np.cos(result["q[1]"]), atol=1e-15)
+
+
+def test_fmu_state_restores_trajectory_and_serialises(msd, tmp_path):
+    unzipdir = extract(msd, unzipdir=tmp_path)
+    a = instance(msd, unzipdir, name="a", start={"force": 1.0})
+    run(a, ["pos"], 0.0, 50, 0.01)
+    state = a.getFMUstate()
+    first = run(a, ["pos", "vel"], 0.5, 50, 0.01)
+    a.setFMUstate(state)
+    np.testing.assert_array_equal(run(a, ["pos", "vel"], 0.5, 50, 0.01), first)
+    blob = a.serializeFMUstate(state)
+    b = instance(msd, unzipdir, name="b")
+    restored = b.deSerializeFMUstate(blob)
+    b.setFMUstate(restored)
+    np.testing.assert_array_equal(run(b, ["pos", "vel"], 0.5, 50, 0.01), first)
+    for fmu, s in ((a, state), (b, restored)):
+        fmu.freeFMUstate(s)
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+def test_two_instances_are_independent(msd, tmp_path):
+    unzipdir = extract(msd, unzipdir=tmp_path)
+    a = instance(msd, unzipdir, name="a", start={"force": 2.0, "k": 1.0})
+    b = instance(msd, unzipdir, name="b")
+    xa, xb = [], []
+    for i in range(100):
+        xa.append(run(a, ["pos", "vel"], i * 0.01, 1, 0.01)[0])
+        xb.append(run(b, ["pos", "vel"], i * 0.01, 1, 0.01)[0])
+    t = 0.01 * np.arange(1, 101)
+    assert np.max(np.abs(np.array(xa) - msd_exact(t, [1.0, 0.0], 2.0, 1.0, 0.3, 1.0))) < 1e-9
+    assert np.max(np.abs(np.array(xb) - msd_exact(t, [1.0, 0.0], 0.0, *MSD_P0))) < 1e-9
+
+
+def test_tunable_parameter_change_takes_effect(msd, tmp_path):
+    unzipdir = extract(msd, unzipdir=tmp_path)
+    cs = instance(msd, unzipdir, name="cs")
+    run(cs, ["pos"], 0.0, 100, 0.01)
+    cs.setReal([cs.vrs["k"]], [16.0])
+    after = run(cs, ["pos", "vel"], 1.0, 100, 0.01)
+    x1 = msd_exact([1.0], [1.0, 0.0], 0.0, *MSD_P0)[0]
+    exact = msd_exact(0.01 * np.arange(1, 101), x1, 0.0, 1.0, 0.3, 16.0)
+    assert np.max(np.abs(after - exact)) < 1e-9
+
+    me = instance(msd, unzipdir, cls=FMU2Model, name="me")
+    me.enterEventMode()
+    me.setReal([me.vrs["k"]], [16.0])
+    me.newDiscreteStates()
+    me.enterContinuousTimeMode()
+    assert me.getReal([me.vrs["der(vel)"]]) == [-16.0]
+
+
+def test_reset_returns_to_start_values(msd, tmp_path):
+    fmu = instance(msd, extract(msd, unzipdir=tmp_path), start={"force": 3.0, "m": 2.0})
+    fresh = run(fmu, ["pos", "vel"], 0.0, 20, 0.05)
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    assert fmu.getReal([fmu.vrs[n] for n in ("pos", "vel", "force", "m")]) == [1.0, 0.0, 0.0, 1.0]
+    fmu.exitInitializationMode()
+    default = run(fmu, ["pos", "vel"], 0.0, 20, 0.05)
+    assert np.max(np.abs(default - msd_exact(0.05 * np.arange(1, 21), [1.0, 0.0], 0.0,
+                                             *MSD_P0))) < 1e-9
+    assert not np.allclose(default, fresh)
+
+
+def test_errors_are_logged(msd, tmp_path):
+    log = Log()
+    fmu = instance(msd, extract(msd, unzipdir=tmp_path), log=log)
+    with pytest.raises(FMICallException):
+        fmu.getReal([999])
+    assert log.messages[-1] == (3, "logStatusError",
+                                "fmi2GetReal: unknown value reference 999")
+    for name in ("der(pos)", "energy", "cs_step"):
+        with pytest.raises(FMICallException):
+            fmu.setReal([fmu.vrs[name]], [1.0])
+        assert f"{name} (value reference" in log.messages[-1][2]
+    with pytest.raises(FMICallException):
+        fmu.enterInitializationMode()
+    assert "illegal call in Step Complete" in log.messages[-1][2]
+    fmu.guid = "{wrong}"
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(callbacks=log.callbacks)
+    assert "GUID {wrong} does not match" in log.messages[-1][2]
+
+
+def test_deterministic_sources_and_fingerprint(msd, tmp_path):
+    again = export_fmu(msd_spec(), tmp_path / "again.fmu", build_dir=tmp_path / "build")
+    assert (tmp_path / "build" / "mass_spring_damper.fmu-build" / "sources").is_dir()
+    with zipfile.ZipFile(msd) as za, zipfile.ZipFile(again) as zb:
+        names = [n for n in za.namelist() if not n.startswith("binaries/")]
+        assert names == [n for n in zb.namelist() if not n.startswith("binaries/")]
+        assert "sources/fmi2_wrapper.c" in names
+        for name in names:
+            assert za.read(name) == zb.read(name), name
+    assert msd.read_bytes() == again.read_bytes()  # same compiler: the binary too
+    assert build_fingerprint(msd_spec()) == build_fingerprint(msd_spec())
+    assert build_fingerprint(msd_spec()) != build_fingerprint(msd_spec(p0=MSD_P0 * 2))
+
+
+def test_binary_exports_only_fmi2_and_needs_only_libc_libm(pendulums, tmp_path):
+    lib = extract(pendulums, unzipdir=tmp_path) / "binaries" / "linux64" / "pendulums.so"
+    nm = subprocess.run(["nm", "-D", "--defined-only", lib], capture_output=True, text=True,
+                        check=True).stdout.split()
+    symbols = nm[2::3]
+    assert symbols and all(s.startswith("fmi2") for s in symbols)
+    assert {"fmi2DoStep", "fmi2GetDerivatives", "fmi2SerializeFMUstate"} <= set(symbols)
+    ldd = subprocess.run(["ldd", lib], capture_output=True, text=True, check=True).stdout
+    libs = {line.split()[0] for line in ldd.splitlines() if line.strip()}
+    assert all(n.startswith(("linux-vdso", "libc.so", "libm.so", "/lib")) for n in libs), libs
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is needed by fmpy.build")
+def test_rebuild_from_sources(pendulums, tmp_path):
+    unzipdir = extract(pendulums, unzipdir=tmp_path / "fmu")
+    shutil.rmtree(unzipdir / "binaries")
+    (tmp_path / "build").mkdir()
+    build_platform_binary(unzipdir, build_dir=tmp_path / "build")
+    lib = unzipdir / "binaries" / "linux64" / "pendulums.so"
+    nm = subprocess.run(["nm", "-D", "--defined-only", lib], capture_output=True, text=True,
+                        check=True).stdout.split()
+    assert all(s.startswith("fmi2") for s in nm[2::3])
+    rebuilt, original = (simulate_fmu(f, fmi_type="CoSimulation", output=["q[1]"])
+                         for f in (unzipdir, pendulums))
+    np.testing.assert_allclose(rebuilt["q[1]"], original["q[1]"], rtol=0, atol=1e-12)
+
+
+def test_describe_fmu(pendulums):
+    text = describe_fmu(pendulums)
+    for expected in ("FMI 2.0", "Model Exchange: pendulums", "Co-Simulation: pendulums",
+                     "platforms: linux64", "states: q (2), qdot (2)", "problems: 0"):
+        assert expected in text
+    rows = {line.split()[0]: line.split() for line in text.splitlines()
+            if line.startswith("  ") and "(2)" in line}
+    assert rows["q"][2:4] == ["output", "continuous"]
+    assert rows["tau"][2] == "input"
+    assert rows["der(q)"][2] == "local"
+    assert check_fmu(pendulums).modelName == "pendulums"
+
+
+def test_fmu_errors(tmp_path):
+    not_zip = tmp_path / "text.fmu"
+    not_zip.write_text("hello")
+    with pytest.raises(FmuError, match="not a zip archive"):
+        describe_fmu(not_zip)
+    empty = tmp_path / "empty.fmu"
+    with zipfile.ZipFile(empty, "w") as zf:
+        zf.writestr("readme.txt", "no model")
+    with pytest.raises(FmuError, match="no modelDescription.xml"):
+        describe_fmu(empty)
+
+
+def test_spec_rejects_inconsistent_models():
+    spec = msd_spec()
+    with pytest.raises(ValueError, match="not equal"):
+        FmuModelSpec("m", "", spec.ode, spec.ode, ["pos", "vel"], [0, 0], ["force"], [0],
+                     ["vel", "pos"], ["m", "c", "k"], MSD_P0)
+    with pytest.raises(ValueError, match="p0 has 2 values"):
+        FmuModelSpec("m", "", spec.ode, spec.output, ["pos", "vel"], [0, 0], ["force"], [0],
+                     spec.output_names, ["m", "c", "k"], [1.0, 2.0])
+    with pytest.raises(ValueError, match="legal structured"):
+        FmuModelSpec("m", "", spec.ode, spec.output, ["pos", "v el"], [0, 0], ["force"], [0],
+                     ["pos", "v el", "energy", "fnet"], ["m", "c", "k"], MSD_P0)
+
+
+def test_model_without_inputs_and_parameters(tmp_path):
+    x = ca.SX.sym("x", 1)
+    u, p = ca.SX.sym("u", 0), ca.SX.sym("p", 0)
+    ode = ca.Function("ode", [x, u, p], [-x])
+    spec = FmuModelSpec("decay", "Exponential decay", ode, ca.Function("y", [x, u, p], [x]),
+                        ["x"], [2.0], [], [], ["x"], [], [])
+    fmu = export_fmu(spec, tmp_path / "decay.fmu")
+    assert validate_fmu(str(fmu)) == []
+    result = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=1.0, output_interval=0.1)
+    assert np.max(np.abs(result["x"] - 2.0 * np.exp(-result["time"]))) < 1e-12
