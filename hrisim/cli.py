@@ -126,5 +126,22 @@ def graph(diagram, variant, sets, output):
     click.echo(f"{output} (drawn with {engine})")
 
 
+@main.command(name="reproduce")
+@click.option("--out", "out_dir", default="out/report", show_default=True,
+              type=click.Path(file_okay=False), help="directory for the figures and index.html")
+def reproduce_command(out_dir):
+    """Run every scenario of the report's section 3; write figures and index.html."""
+    from .reproduce import reproduce
+
+    try:
+        summary = reproduce(out_dir)
+    except DiagramError as exc:
+        _fail(exc, EXIT_INVALID)
+    except SimulationError as exc:
+        _fail(exc, EXIT_FAILED)
+    click.echo(f"{len(summary['figures'])} figures in {summary['total_time_s']} s -> "
+               f"{Path(out_dir) / 'index.html'}")
+
+
 if __name__ == "__main__":
     main()
