@@ -187,16 +187,25 @@ class Run:
         return tqdm(total=total, disable=not self.progress, unit="seg", leave=False,
                     desc="simulating")
 
-    def _trace(self, times, rows, method, x, z) -> Trace:
-        return Trace(np.asarray(times), np.asarray(rows).reshape(len(times), -1), self.fired,
-                     method, x, z)
+    def _trace(self, samples: list, method: str, x, z) -> Trace:
+        """Evaluate every logged output at the recorded (t, x, z, e) samples in one call."""
+        n = len(samples)
+        t, xs, zs, es = (np.column_stack([s[i] for s in samples]) if n else None
+                         for i in range(4))
+        y = np.asarray(self.f_y.map(n)(t, xs, zs, self.p, es)).T if n else np.zeros((0, 0))
+        return Trace(t.reshape(-1), y.reshape(n, -1), self.fired, method, x, z)
+
+    @staticmethod
+    def _sample(t, x, z, e) -> tuple:
+        return (np.atleast_1d(float(t)), np.asarray(x, dtype=float).reshape(-1),
+                np.asarray(z, dtype=float).reshape(-1), np.asarray(e, dtype=float).reshape(-1))
 
     # -- variable step with scipy --------------------------------------------------------------
     def _run_scipy(self) -> Trace:
         from scipy.integrate import solve_ivp
 
         x, z, e = self._initial()
-        times, rows = [], []
+        samples = []
         log = set(self.log_ticks.tolist())
         log_times = self.clock.time(self.log_ticks)
         bounds = self.boundaries
@@ -207,23 +216,21 @@ class Run:
                 if i:
                     z, e = self._instant(int(tick), x, z, e)
                 if int(tick) in log:
-                    times.append(t)
-                    rows.append(self._y(t, x, z, e))
+                    samples.append(self._sample(t, x, z, e))
                 if i == len(bounds) - 1 or stopped:
                     break
                 t_next = self.clock.time(int(bounds[i + 1]))
                 inside = log_times[(log_times > t) & (log_times < t_next)]
                 x, t_stop, stopped = self._scipy_segment(solve_ivp, t, t_next, x, z, e, inside,
-                                                         times, rows)
+                                                         samples)
                 self._check(t_stop, x, z, e)
                 if stopped:
-                    times.append(t_stop)
-                    rows.append(self._y(t_stop, x, z, e))
+                    samples.append(self._sample(t_stop, x, z, e))
                     break
                 bar.update(1)
-        return self._trace(times, rows, "scipy", x, z)
+        return self._trace(samples, "scipy", x, z)
 
-    def _scipy_segment(self, solve_ivp, t0, t1, x, z, e, t_eval, times, rows):
+    def _scipy_segment(self, solve_ivp, t0, t1, x, z, e, t_eval, samples):
         def rhs(t, xv):
             ev = self._opaque_e(t, xv, z, e.copy()) if self.sys.opaque else e
             return np.asarray(self.f_xdot(t, xv, z, self.p, ev)).reshape(-1)
@@ -236,10 +243,14 @@ class Run:
                 raise SimulationError(f"at t = {sol.t[-1]:.6g} s the integrator failed: "
                                       f"{sol.message}")
             t_end = sol.t[-1]
-            for t in t_eval[t_eval < t_end]:
-                xv = sol.sol(t)
-                times.append(t)
-                rows.append(self._y(t, xv, z, e))
+            inside = t_eval[t_eval < t_end]
+            if inside.size:
+                states = sol.sol(inside)
+                ev = e
+                for k, t in enumerate(inside):
+                    if self.sys.opaque:
+                        ev = self._opaque_e(t, states[:, k], z, e.copy())
+                    samples.append(self._sample(t, states[:, k], z, ev))
             t_eval = t_eval[t_eval >= t_end]
             x = sol.y[:, -1]
             if sol.status != 1:
@@ -288,7 +299,7 @@ class Run:
         h = float(self.clock.base) / n_sub
         log = set(self.log_ticks.tolist())
         hits = set(self.boundaries.tolist())
-        times, rows = [0.0], [self._y(0.0, x, z, e)]
+        samples = [self._sample(0.0, x, z, e)]
         with self._bar(self.end_tick) as bar:
             for tick in range(self.end_tick):
                 t = self.clock.time(tick)
@@ -301,17 +312,15 @@ class Run:
                     if fired is not None:
                         t_hit, x_hit, stop = fired
                         if stop:
-                            times.append(t_hit)
-                            rows.append(self._y(t_hit, x_hit, z, e))
-                            return self._trace(times, rows, self.method, x_hit, z)
+                            samples.append(self._sample(t_hit, x_hit, z, e))
+                            return self._trace(samples, self.method, x_hit, z)
                 self._check(self.clock.time(tick + 1), x, z, e)
                 if tick + 1 in hits:
                     z, e = self._instant(tick + 1, x, z, e)
                 if tick + 1 in log:
-                    times.append(self.clock.time(tick + 1))
-                    rows.append(self._y(times[-1], x, z, e))
+                    samples.append(self._sample(self.clock.time(tick + 1), x, z, e))
                 bar.update(1)
-        return self._trace(times, rows, self.method, x, z)
+        return self._trace(samples, self.method, x, z)
 
     def _fixed_events(self, step, t0, h, x0, x1, z, e):
         """Locate a crossing inside one step by bisection on the step length."""
@@ -406,7 +415,7 @@ class Run:
         x, z, e = self._initial()
         bounds = self.boundaries
         log_times = self.clock.time(self.log_ticks)
-        times, xs, zs, es = [], [], [], []
+        samples = []
         cache: dict[tuple, ca.Function] = {}
         log = set(self.log_ticks.tolist())
         for i, tick in enumerate(bounds):
@@ -414,8 +423,7 @@ class Run:
             if i:
                 z, e = self._instant(int(tick), x, z, e)
             if int(tick) in log:
-                times.append(t_a)
-                xs.append(x), zs.append(z), es.append(e)
+                samples.append(self._sample(t_a, x, z, e))
             if i == len(bounds) - 1:
                 break
             t_b = self.clock.time(int(bounds[i + 1]))
@@ -431,13 +439,7 @@ class Run:
                                       f"failed: {exc}") from exc
             path = np.asarray(out["xf"]).reshape(sys_.x.size, -1)
             for k, t_in in enumerate(inside):
-                times.append(t_in)
-                xs.append(path[:, k]), zs.append(z), es.append(e)
+                samples.append(self._sample(t_in, path[:, k], z, e))
             x = path[:, -1]
             self._check(t_b, x, z, e)
-        n = len(times)
-        y = np.asarray(self.f_y.map(n)(np.asarray(times)[None, :], np.column_stack(xs),
-                                       np.column_stack(zs) if sys_.z.size else np.zeros((0, n)),
-                                       self.p, np.column_stack(es) if sys_.e.size
-                                       else np.zeros((0, n)))).T
-        return Trace(np.asarray(times), y, [], "cvodes", x, z)
+        return self._trace(samples, "cvodes", x, z)
