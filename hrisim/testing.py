@@ -49,8 +49,7 @@ def _call(block, exprs: dict, t_val, x_val, z_val, inputs):
         if value is None:
             raise KeyError(f"input '{k}' of {block.type_name} needs a value")
         args.append(np.broadcast_to(np.asarray(value, dtype=float), (n,)))
-    for k, v in block.tunables().items():
-        args.append(v)
+    args.extend(block.tunables().values())
     out = f(*args)
     out = out if isinstance(out, (list, tuple)) else [out]
     values = {k: np.asarray(v).squeeze(axis=1) if np.asarray(v).shape[1] == 1 else np.asarray(v)

@@ -18,7 +18,8 @@ class Problem:
 
     def __str__(self) -> str:
         place = f"{self.file}:{self.line}" if self.line else self.file
-        text = f"{place}: {self.where}: {self.message}" if self.where else f"{place}: {self.message}"
+        where = f" {self.where}:" if self.where else ""
+        text = f"{place}:{where} {self.message}"
         return f"{text}\n    fix: {self.fix}" if self.fix else text
 
 

@@ -403,7 +403,7 @@ class Run:
                 mask[slot.slice, :] = np.isin(ticks, self.hit_ticks[name])
         return mask
 
-    # -- CasADi's variable-step integrator (cvodes) -------------------------------------------------
+    # -- CasADi's variable-step integrator (cvodes) ------------------------------------------
     def _run_cvodes(self) -> Trace:
         sys_ = self.sys
         t, X, Z, P, E = sys_.symbols

@@ -14,7 +14,7 @@ from fractions import Fraction
 import numpy as np
 
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(/\d+)?$")
-_VALUE_AND_UNIT = re.compile(r"^\s*(\[.*\]|[^\s\[\]]+)\s*(.*?)\s*$", re.S)
+_VALUE_AND_UNIT = re.compile(r"^\s*(\[.*\]|[^\s\[\]]+)\s*(.*?)\s*$", re.DOTALL)
 
 
 class UnitError(ValueError):
