@@ -1,1 +1,3 @@
-"""hrisim."""
+"""Robot blocks: the planar arm, its controllers, the momentum observer and contacts."""
+
+from . import contact, control, observer, plant  # noqa: F401

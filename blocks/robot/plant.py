@@ -1,0 +1,84 @@
+"""The planar arm as a plant block: rigid-body dynamics with viscous joint friction."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from hrisim.core.block import Param, ParamError, Port
+from hrisim.core.registry import register
+
+from .common import MODEL, RobotBlock
+
+IMPLEMENTATIONS = ("native",)
+
+
+@register
+class PlanarArm(RobotBlock):
+    """Planar n-link arm in the vertical plane (gravity along -y).
+
+    Inputs: ``tau`` (motor torque, N m), ``tau_ext`` (external joint torque, N m, default 0).
+    Outputs: ``q`` (rad), ``qdot`` (rad/s), ``x`` (TCP position, m), ``xdot`` (m/s),
+    ``m_kin`` (l1 l2 |sin q2|, report eq. 18), ``w`` (sqrt det(J J^T)). No direct feedthrough.
+
+    State [q; qdot], started at [q0; qdot0]::
+
+        M(q) qddot + C(q, qdot) qdot + g(q) = tau + tau_ext - f qdot
+        x = fk(q),   xdot = J(q) qdot
+
+    with f the viscous friction coefficient (one for all joints or one per joint; 0 = off)
+    and qddot from the articulated-body algorithm of the robot model.
+    """
+
+    type_name = "PlanarArm"
+    summary = "planar arm M qdd + C qd + g = tau + tau_ext - f qd; outputs q, qdot, TCP x"
+    params = {
+        "model": MODEL,
+        "q0": Param(0.0, "initial joint angles (one for all, or one per joint)", "rad"),
+        "qdot0": Param(0.0, "initial joint rates", "rad/s"),
+        "friction": Param(0.0, "viscous joint friction f, tau_f = -f qdot (0 = off)",
+                          "N*m*s/rad"),
+        "implementation": Param("native", "how the dynamics are evaluated: native (CasADi)",
+                                kind="text"),
+    }
+
+    def declare(self):
+        if self.p["implementation"] not in IMPLEMENTATIONS:
+            raise ParamError("implementation",
+                             f"implementation '{self.p['implementation']}' is not available; "
+                             "only 'native' (the CasADi model) is implemented",
+                             "write implementation: native")
+        self.load_model()
+        n = self.n
+        q0, qdot0 = self.per_joint("q0"), self.per_joint("qdot0")
+        self.friction = self.per_joint("friction")
+        if np.any(self.friction < 0):
+            raise ParamError("friction", "a friction coefficient is negative", "give f >= 0")
+        self.d.inputs = {"tau": Port(n, "N*m", doc="motor torque"),
+                         "tau_ext": Port(n, "N*m", default=0.0, doc="external joint torque")}
+        self.d.outputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s"),
+                          "x": Port(2, "m", doc="TCP position"),
+                          "xdot": Port(2, "m/s", doc="TCP velocity"),
+                          "m_kin": Port(1, "m^2", doc="manipulability l1 l2 |sin q2|"),
+                          "w": Port(1, "m^2", doc="manipulability sqrt det(J J^T)")}
+        self.d.feedthrough = {name: () for name in self.d.outputs}
+        self.d.x0 = np.concatenate([q0, qdot0])
+
+    def tunables(self):
+        return {**self.model_tunables(), "friction": self.friction}
+
+    def state_names(self) -> list[str]:
+        return [f"q[{i}]" for i in range(self.n)] + [f"qdot[{i}]" for i in range(self.n)]
+
+    def output(self, t, x, z, u, p):
+        n = self.n
+        q, qdot = x[:n], x[n:]
+        return {"q": q, "qdot": qdot, "x": self.f("fk", q, p=p),
+                "xdot": ca.mtimes(self.f("J", q, p=p), qdot),
+                "m_kin": self.f("m_kin", q, p=p), "w": self.f("w", q, p=p)}
+
+    def derivative(self, t, x, z, u, p):
+        n = self.n
+        q, qdot = x[:n], x[n:]
+        torque = u["tau"] + u["tau_ext"] - p["friction"] * qdot
+        return ca.vertcat(qdot, self.f("fd", q, qdot, torque, p=p))
