@@ -2,7 +2,6 @@
 
 from typing import NamedTuple
 
-import control
 import numpy as np
 import scipy.linalg
 
@@ -100,6 +99,8 @@ def mechanical_state_space(M, K, D, names=None):
     B = np.vstack([zero, np.linalg.inv(M)])
     C = np.hstack([eye, zero])
     positions = [f"q[{s}]" for s in labels]
+    import control  # imported here: python-control is slow to import
+
     return control.ss(
         A,
         B,

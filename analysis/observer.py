@@ -12,7 +12,6 @@ p_m = p + M n_qd and g(q_m) = g + G n_q with G = dg/dq, and the residual becomes
     r = K_I/(s + K_I) [tau_ext + G n_q] + K_I s/(s + K_I) [M n_qd].
 """
 
-import control
 import numpy as np
 
 __all__ = [
@@ -46,6 +45,8 @@ def observer_transfer_function(K_I):
         SISO system with input "tau_ext" and output "r".
     """
     _check_gain(K_I)
+    import control  # imported here: python-control is slow to import
+
     return control.tf([K_I], [1.0, K_I], inputs="tau_ext", outputs="r")
 
 
@@ -64,6 +65,8 @@ def observer_bandwidth(K_I):
     float
         Bandwidth [rad/s].
     """
+    import control
+
     return float(control.bandwidth(observer_transfer_function(K_I)))
 
 
@@ -136,6 +139,8 @@ def residual_noise_std(K_I, M, G, sigma_q, sigma_qd, Ts):
     sigma_u = np.concatenate([np.broadcast_to(sigma_q, (n,)), np.broadcast_to(sigma_qd, (n,))])
     var_u = sigma_u.astype(float) ** 2
     feedthrough = np.hstack([np.zeros((n, n)), K_I * M])
+    import control
+
     sys = control.ss(-K_I * np.eye(n), np.hstack([K_I * G, -(K_I**2) * M]), np.eye(n), feedthrough)
     sysd = control.c2d(sys, Ts, method="zoh")
     Q = (sysd.B * var_u) @ sysd.B.T

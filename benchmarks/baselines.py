@@ -1,0 +1,87 @@
+"""Hand-written closed loops of the PD-controlled arm, the references hrisim is measured against.
+
+(a) a numpy right-hand side (link Jacobians, written out) integrated by scipy's ``solve_ivp``;
+(b) the closed loop as one CasADi function, integrated inside CasADi by CVODES or by
+    fixed-step RK4 repeated with ``mapaccum``.
+Both compute tau = g(q) + Kp (q_des - q) - Kd qdot and qddot = M^-1 (tau - f qdot - C qdot - g).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+
+def numpy_arm(lengths, masses, com, inertias, gravity):
+    """M(q), the velocity-product torque C(q, qd) qd and g(q) of a planar arm, in numpy."""
+    n = len(lengths)
+
+    def terms(q, qd):
+        phi, phid = np.cumsum(q), np.cumsum(qd)
+        u = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+        perp = np.stack([-np.sin(phi), np.cos(phi)], axis=1)
+        M = np.zeros((n, n))
+        h = np.zeros(n)
+        g = np.zeros(n)
+        for i in range(n):
+            reach = np.append(lengths[:i], com[i])       # segment lengths up to COM i
+            Jv = np.zeros((2, n))
+            for j in range(i + 1):
+                Jv[:, j] = (reach[j:, None] * perp[j:i + 1]).sum(axis=0)
+            Jw = np.zeros(n)
+            Jw[: i + 1] = 1.0
+            acc = -(reach[:, None] * phid[: i + 1, None] ** 2 * u[: i + 1]).sum(axis=0)
+            M += masses[i] * Jv.T @ Jv + inertias[i] * np.outer(Jw, Jw)
+            h += masses[i] * Jv.T @ acc
+            g += masses[i] * gravity * Jv[1]
+        return M, h, g
+
+    return terms
+
+
+def numpy_pd_rhs(arm, Kp, Kd, q_des, friction):
+    """x' = f(x) of the PD + gravity compensation loop, x = [q; qdot]."""
+    n = len(q_des)
+
+    def rhs(t, x):
+        q, qd = x[:n], x[n:]
+        M, h, g = arm(q, qd)
+        tau = g + Kp @ (q_des - q) - Kd @ qd
+        return np.concatenate([qd, np.linalg.solve(M, tau - friction * qd - h - g)])
+
+    return rhs
+
+
+def scipy_run(rhs, x0, t_end, grid, rtol, atol):
+    sol = solve_ivp(rhs, (0, t_end), x0, method="RK45", t_eval=grid, rtol=rtol, atol=atol)
+    return sol.y.T
+
+
+def casadi_pd_ode(model, Kp, Kd, q_des, friction):
+    """The closed loop as one CasADi function (x) -> x', using the arm model's functions."""
+    n = model.n
+    x = ca.SX.sym("x", 2 * n)
+    q, qd = x[:n], x[n:]
+    theta = ca.DM(model.theta)
+    g = model.function("g")(q, theta)
+    tau = g + ca.mtimes(ca.DM(Kp), ca.DM(q_des) - q) - ca.mtimes(ca.DM(Kd), qd)
+    qdd = model.function("fd")(q, qd, tau - friction * qd, theta)
+    return x, ca.vertcat(qd, qdd)
+
+
+def casadi_cvodes_run(x, xdot, x0, grid, rtol, atol):
+    F = ca.integrator("F", "cvodes", {"x": x, "ode": xdot}, 0.0, list(grid[1:]),
+                      {"abstol": atol, "reltol": rtol})
+    return np.vstack([x0, np.asarray(F(x0=x0)["xf"]).T])
+
+
+def casadi_rk4_run(x, xdot, x0, h, steps):
+    f = ca.Function("f", [x], [xdot])
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    step = ca.Function("step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    out = step.mapaccum("run", steps)(x0)
+    return np.vstack([x0, np.asarray(out).T])
