@@ -61,7 +61,6 @@ class Diagram:
         if key not in _CACHE:
             _CACHE[key] = System(graph, set(), loaded.places)
         self.system = _CACHE[key]
-        self.system.blocks = self.blocks
         self.disabled = set(loaded.disabled)
         self.log = self._signals(data.get("log"), "log") if data.get("log") else \
             [f"{b}.{p}" for b, p in self.system.y.slots]
@@ -160,7 +159,8 @@ class Diagram:
             s.step = float(parse(step, "s"))
         names = [f"{b}.{p}" for b, p in self.system.y.slots] if log == "all" else \
             (self._signals(log, "--log") if log else self.log)
-        self.system.disabled = self.disabled
+        # The compiled system is shared by diagrams of one structure: bind this one's blocks.
+        self.system.blocks, self.system.disabled = self.blocks, self.disabled
         run = Run(self.system, s, self.system.p0(), self._events(), progress)
         trace = run.run()
         return Result(self, trace, names, s)
