@@ -1,0 +1,70 @@
+"""Shared helpers of the engine tests: diagram paths, the command line, line lookup."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+TESTS = Path(__file__).resolve().parent
+DIAGRAMS = TESTS / "diagrams"
+
+# Diagrams name user code as ``test_engine_plugin`` (see tests/test_engine_plugin.py).
+if str(TESTS) not in sys.path:
+    sys.path.insert(0, str(TESTS))
+
+
+def diagram(name: str) -> Path:
+    """A diagram of tests/diagrams by file name."""
+    path = DIAGRAMS / name
+    assert path.is_file(), path
+    return path
+
+
+def line_containing(path: Path, needle: str, start: int = 1) -> int:
+    """The 1-based number of the first line at or after ``start`` that contains ``needle``."""
+    for number, text in enumerate(Path(path).read_text().splitlines(), 1):
+        if number >= start and needle in text:
+            return number
+    raise AssertionError(f"'{needle}' is not in {path}")
+
+
+@pytest.fixture
+def write(tmp_path):
+    """Write a diagram (dedented) into the test's folder; returns its path."""
+
+    def _write(name: str, text: str) -> Path:
+        path = tmp_path / name
+        path.write_text(textwrap.dedent(text).lstrip("\n"))
+        return path
+
+    return _write
+
+
+def cli_env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(TESTS), env.get("PYTHONPATH", "")]).rstrip(
+        os.pathsep)
+    env["CI"] = "1"  # no progress bar
+    return env
+
+
+def hrisim_process(*args: str, cwd: Path | None = None, timeout: float = 120,
+                   **kwargs) -> subprocess.CompletedProcess:
+    """Run ``hrisim ARGS`` in a fresh interpreter (user modules are imported from scratch)."""
+    return subprocess.run([sys.executable, "-m", "hrisim.cli", *args], cwd=cwd,
+                          env=cli_env(), capture_output=True, text=True, timeout=timeout,
+                          **kwargs)
+
+
+def hrisim_cli(*args: str):
+    """Run ``hrisim ARGS`` in this process (fast); returns click's result with exit_code."""
+    from click.testing import CliRunner
+
+    from hrisim.cli import main
+
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)

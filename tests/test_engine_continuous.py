@@ -1,0 +1,123 @@
+"""Continuous-time diagrams against closed forms, with every solver mode.
+
+Mass-spring-damper x'' + 2 zeta wn x' + wn^2 x = 0 wired from Integrator, Gain and Sum
+(tests/diagrams/msd.yaml: k/m = 4, c/m = 0.4, x(0) = 1, v(0) = 0), and a first-order lag
+T y' + y = u under a Step (tests/diagrams/lag.yaml: T = 0.25 s, step at 0.3217 s), both as a
+TransferFunction and from primitives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import diagram
+
+from hrisim.core.diagram import load
+
+WN, ZETA = 2.0, 0.1  # sqrt(4), 0.4 / (2 * 2)
+T_LAG, T_STEP = 0.25, 0.3217
+
+
+def msd_exact(t, wn=WN, zeta=ZETA, x0=1.0):
+    """Free response of the damped oscillator from x(0) = x0, v(0) = 0."""
+    wd = wn * np.sqrt(1 - zeta**2)
+    decay = np.exp(-zeta * wn * t)
+    x = x0 * decay * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
+    v = -x0 * wn**2 / wd * decay * np.sin(wd * t)
+    return x, v
+
+
+def lag_exact(t, t_step=T_STEP, tau=T_LAG):
+    return np.where(t >= t_step, 1.0 - np.exp(-(t - t_step) / tau), 0.0)
+
+
+@pytest.fixture(scope="module")
+def msd():
+    return load(diagram("msd.yaml"))
+
+
+@pytest.mark.parametrize("method, step", [
+    ("scipy", None),        # variable step, rtol 1e-10 / atol 1e-12 from the diagram
+    ("cvodes", None),       # same tolerances
+    ("rk4", "1 ms"),
+    ("rk4", "0.5 ms"),
+    ("casadi-rk4", "1 ms"),
+])
+def test_mass_spring_damper_matches_closed_form(msd, method, step):
+    res = msd.simulate(method=method, step=step)
+    assert res.method == method
+    np.testing.assert_array_equal(res.time, np.arange(10001) / 1000)
+    x, v = msd_exact(res.time)
+    assert res["pos.out"].shape == (10001, 1)
+    assert np.max(np.abs(res["pos.out"][:, 0] - x)) < 1e-6
+    assert np.max(np.abs(res["vel.out"][:, 0] - v)) < 1e-6
+
+
+def test_mass_spring_damper_uses_the_diagram_tolerances(msd):
+    assert (msd.settings.rtol, msd.settings.atol) == (1e-10, 1e-12)
+    assert msd.settings.t_end == 10.0 and msd.settings.log_step == 1e-3
+
+
+def test_euler_is_first_order_and_rk4_fourth_order():
+    """Halving the step halves Euler's error and divides RK4's by about 16."""
+    coarse = load(diagram("msd.yaml"), set={"solver.log_step": 0.1})
+
+    def error(method, step):
+        res = coarse.simulate(t_end=2.0, method=method, step=step)
+        np.testing.assert_array_equal(res.time, np.arange(21) / 10)
+        return np.max(np.abs(res["pos.out"][:, 0] - msd_exact(res.time)[0]))
+
+    assert 1.8 < error("euler", "1 ms") / error("euler", "0.5 ms") < 2.2
+    assert 13 < error("casadi-rk4", "0.1") / error("casadi-rk4", "0.05") < 19
+
+
+def test_auto_picks_an_accurate_variable_step_mode(msd):
+    res = msd.simulate()
+    assert res.method == "cvodes"
+    assert np.max(np.abs(res["pos.out"][:, 0] - msd_exact(res.time)[0])) < 1e-6
+
+
+@pytest.fixture(scope="module")
+def lag():
+    return load(diagram("lag.yaml"))
+
+
+def _check_lag(res, t_step=T_STEP, tol=1e-6):
+    t = res.time
+    expected = lag_exact(t, t_step)
+    for name in ("tf.out", "y.out"):
+        assert np.max(np.abs(res[name][:, 0] - expected)) < tol, name
+    # right after the step: the first log instant past t_step
+    after = int(np.searchsorted(t, t_step, side="right"))
+    assert 0 < t[after] - t_step <= 1e-3 + 1e-12
+    for name in ("tf.out", "y.out"):
+        value = res[name][after, 0]
+        assert value == pytest.approx(1 - np.exp(-(t[after] - t_step) / T_LAG), abs=tol), name
+        assert res[name][after - 1, 0] == pytest.approx(0.0, abs=tol)
+    np.testing.assert_array_equal(res["u.y"][:, 0], (t >= t_step).astype(float))
+
+
+@pytest.mark.parametrize("method", ["scipy", "cvodes"])
+def test_first_order_lag_step_response(lag, method):
+    _check_lag(lag.simulate(method=method))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "fixed-step RK4 steps into the Step one step early: the step that ends at t_step "
+    "evaluates its last stage k4 at t + h = t_step, where the Step already reads 'after' "
+    "(simulate.py Run._step_function); error h/6 * jump / T = 6.7e-5"))
+@pytest.mark.parametrize("method", ["rk4", "casadi-rk4"])
+def test_first_order_lag_step_response_fixed_step(lag, method):
+    _check_lag(lag.simulate(method=method, step="0.1 ms"))
+
+
+def test_step_on_a_log_instant_is_right_continuous(lag):
+    """At t_step itself the Step reads 'after' while the lag has not moved yet."""
+    d = load(diagram("lag.yaml"), set={"u.t_step": "500 ms"})
+    res = d.simulate(method="scipy")
+    i = int(np.flatnonzero(np.isclose(res.time, 0.5))[0])
+    assert res["u.y"][i, 0] == 1.0 and res["u.y"][i - 1, 0] == 0.0
+    # zero up to the integrator's own tolerance (atol 1e-12): nothing of the step leaks back
+    assert res["y.out"][i, 0] == pytest.approx(0.0, abs=1e-9)
+    assert res["y.out"][i + 1, 0] == pytest.approx(1 - np.exp(-0.001 / T_LAG), abs=1e-9)
+    _check_lag(res, t_step=0.5)
