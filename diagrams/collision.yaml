@@ -82,7 +82,7 @@ plots:
   - {title: "Estimated TCP force", signals: [observer.F_hat, contact.F], ylabel: "F (N)"}
   - {title: "TCP position", signals: [robot.x], ylabel: "x, y (m)", hlines: [0.5]}
 
-solver: {method: auto, step: 1 ms, t_end: 10, log_step: 1 ms}
+solver: {method: cvodes, rtol: 1.0e-10, atol: 1.0e-12, t_end: 10, log_step: 1 ms}
 
 variants:
   clean: {disable: [noise]}
