@@ -212,3 +212,79 @@ def test_wall_free_space_and_contact_point_on_a_link():
     out = evaluate(block, q=Q_I, qdot=np.zeros(3))
     assert np.allclose(out["F"], [0, -20.0])
     assert np.allclose(out["tau_ext"], J2.T @ [0, -20.0]) and out["tau_ext"][2] == 0
+
+
+def test_wall_contact_keeps_the_prescribed_profiles():
+    step = make_block("WallContact", profile="step", F=[0, -10])
+    assert set(step.d.outputs) == {"tau_ext", "F"}
+    out = evaluate(step, t=1.0, q=Q_I, qdot=np.zeros(3))
+    assert np.allclose(out["tau_ext"], ARM.eval("J", Q_I).T @ [0, -10])
+    with pytest.raises(ParamError, match="position"):
+        make_block("WallContact", normal=[0, 1])
+
+
+# -- the scenario: a minimum-jerk motion into a wall, with each reaction --------------------------
+DIAGRAM = ROOT / "diagrams" / "collision_reaction.yaml"
+STRATEGIES = ("none", "stop", "gravity", "reflex", "retract")
+
+
+def contact_figures(res):
+    """Peak and final |F|, contact start (penetration crossing 0, interpolated), time with
+    a contact force, detection time."""
+    t = res.time
+    depth = res["contact.penetration"][:, 0]
+    force = np.linalg.norm(res["contact.F"], axis=1)
+    k = int(np.argmax(depth > 0))
+    start = t[k - 1] + (t[k] - t[k - 1]) * -depth[k - 1] / (depth[k] - depth[k - 1])
+    return {"peak": force.max(), "final": force[-1], "start": start,
+            "duration": np.sum(np.diff(t)[force[1:] > 0]),
+            "t_detect": res["monitor.t_detect"][-1, 0], "force": force}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {s: load(DIAGRAM, variant=s).simulate() for s in STRATEGIES}
+
+
+def test_every_strategy_detects_the_wall_and_ends_with_less_force_than_none(runs, capsys):
+    figures = {s: contact_figures(res) for s, res in runs.items()}
+    none = figures["none"]
+    rows = ["strategy  peak |F| (N)  contact (s)  detection delay (ms)  final |F| (N)"]
+    for s, f in figures.items():
+        delay = f["t_detect"] - f["start"]
+        rows.append(f"{s:8s}  {f['peak']:12.2f}  {f['duration']:11.3f}  {1e3 * delay:20.1f}"
+                    f"  {f['final']:13.3f}")
+        res = runs[s]
+        before = res.time < f["start"]
+        # nothing is detected in free motion: the observer models the friction
+        assert np.abs(res["observer.r"][before]).max() < 1e-6
+        assert np.all(res["monitor.detected"][before] == 0)
+        assert 0 < delay < 0.02, s
+        if s != "none":
+            assert f["final"] < 0.01 * none["final"], s
+            assert f["duration"] < none["duration"], s
+    with capsys.disabled():
+        print("\n" + "\n".join(rows))
+    # without a reaction the impedance spring keeps pushing: K (x_des - x) ~ 14 N/m * 0.25 m
+    assert 3.0 < none["final"] < 4.5
+    assert none["duration"] == pytest.approx(6.0 - none["start"], abs=2e-3)
+
+
+def test_each_reaction_does_what_it_says(runs):
+    t_det = {s: runs[s]["monitor.t_detect"][-1, 0] for s in STRATEGIES}
+    after = {s: runs[s].time > t_det[s] + 1e-9 for s in STRATEGIES}
+    tau = {s: runs[s]["reaction.tau"] for s in STRATEGIES}
+    g = np.array([ARM.eval("g", q) for q in runs["gravity"]["robot.q"][after["gravity"]]])
+    assert np.allclose(tau["gravity"][after["gravity"]], g, atol=1e-9)
+    # stop: brought to rest; reflex: moved away from the wall (along F = [-|F|, 0])
+    assert np.abs(runs["stop"]["robot.qdot"][-1]).max() < 1e-3
+    x_contact = runs["reflex"].at("robot.x", t_det["reflex"])[0]
+    assert runs["reflex"]["robot.x"][-1, 0] < x_contact - 0.2
+    # retract: the trajectory clock runs backwards to the start and the TCP follows it home
+    retract = runs["retract"]
+    assert np.all(retract["reaction.time_scale"][after["retract"]] == -0.5)
+    s = retract["trajectory.s"][:, 0]
+    assert s.max() < 2.0 and s[-1] == pytest.approx(0, abs=1e-9)
+    assert np.allclose(retract["trajectory.x_des"][-1], [0.2807, -0.9352])
+    # none: the nominal torque throughout
+    assert np.array_equal(tau["none"], runs["none"]["motors.out"])

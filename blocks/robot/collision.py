@@ -14,35 +14,11 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from hrisim.core.block import Block, Param, ParamError, Port, PortError, as_matrix
+from hrisim.core.block import Block, Param, ParamError, Port, PortError
 from hrisim.core.registry import register
 
 from ..discrete import SAMPLING_PARAMS, sampling
-from .model import arm_model
-from .params import load_robot
-
-MODEL_PARAM = Param("planar3", "robot: a built-in name (planar3, planarN) or a robot YAML file",
-                    kind="text")
-
-
-def robot_model(block: Block, param: str = "model"):
-    """The :class:`ArmModel` named by ``block.p[param]`` (files relative to the diagram)."""
-    try:
-        return arm_model(load_robot(block.p[param], block.base_dir))
-    except ValueError as exc:
-        raise ParamError(param, str(exc), "give planar3, planarN or a robot YAML file") from exc
-
-
-def gain_times(block: Block, name: str, symbol, vector):
-    """``K @ v`` for a matrix gain, else the elementwise (or scalar) product ``k * v``."""
-    if np.ndim(block.p[name]) == 2:
-        return ca.mtimes(symbol, vector)
-    return ca.vec(symbol) * vector
-
-
-def check_gain(block: Block, name: str, n: int) -> None:
-    """A gain must be a scalar, an n-vector or an n x n matrix."""
-    as_matrix(block.p[name], n, name=name)
+from .common import MODEL, RobotBlock
 
 
 @register
@@ -114,7 +90,7 @@ STRATEGIES = ("none", "stop", "gravity", "reflex", "retract")
 
 
 @register
-class CollisionReaction(Block):
+class CollisionReaction(RobotBlock):
     """Reaction to a detected collision: switches the joint torque or scales the trajectory.
 
     Inputs: ``detected`` (0/1), ``q``, ``qdot``, ``r`` (joint residual, N m),
@@ -140,7 +116,7 @@ class CollisionReaction(Block):
     type_name = "CollisionReaction"
     summary = "after a detection: stop, gravity compensation, reflex, or retract the trajectory"
     params: ClassVar[dict[str, Param]] = {
-        "model": MODEL_PARAM,
+        "model": MODEL,
         "strategy": Param("stop", "none, stop, gravity, reflex or retract", kind="text",
                           choices=STRATEGIES),
         "K_stop": Param(10.0, "braking damping of 'stop' (scalar, vector or matrix)",
@@ -151,17 +127,18 @@ class CollisionReaction(Block):
         "retract_scale": Param(-0.5, "time_scale after detection for 'retract'"),
     }
 
-    _USES: ClassVar[dict[str, tuple[str, ...]]] = {"none": ("tau_nominal",), "stop": ("detected", "q", "qdot", "tau_nominal"),
-             "gravity": ("detected", "q", "tau_nominal"),
-             "reflex": ("detected", "q", "qdot", "r", "tau_nominal"),
-             "retract": ("tau_nominal",)}
+    # the inputs each strategy's tau reads (its exact feedthrough)
+    USES: ClassVar[dict[str, tuple[str, ...]]] = {
+        "none": ("tau_nominal",), "stop": ("detected", "q", "qdot", "tau_nominal"),
+        "gravity": ("detected", "q", "tau_nominal"),
+        "reflex": ("detected", "q", "qdot", "r", "tau_nominal"), "retract": ("tau_nominal",)}
+    GAINS: ClassVar[tuple[str, ...]] = ("K_stop", "k_reflex", "D_reflex")
 
     def declare(self):
-        self.model = robot_model(self)
-        n = self.model.n
-        for name in ("K_stop", "k_reflex", "D_reflex"):
-            check_gain(self, name, n)
-        if self.p["retract_scale"].size != 1:
+        self.load_model()
+        n = self.n
+        self.gains = {name: self.gain(name) for name in self.GAINS}
+        if np.size(self.p["retract_scale"]) != 1:
             raise ParamError("retract_scale", "retract_scale must be one number",
                              "e.g. -0.5 to reverse at half speed, 0.3 to slow down")
         self.d.inputs = {
@@ -172,25 +149,28 @@ class CollisionReaction(Block):
         }
         self.d.outputs = {"tau": Port(n, "N*m"), "time_scale": Port(1)}
         strategy = self.p["strategy"]
-        self.d.feedthrough = {"tau": self._USES[strategy],
+        self.d.feedthrough = {"tau": self.USES[strategy],
                               "time_scale": ("detected",) if strategy == "retract" else ()}
+
+    def tunables(self):
+        return {**self.model_tunables(), **self.gains,
+                "retract_scale": np.atleast_1d(self.p["retract_scale"]).astype(float)}
 
     def output(self, t, x, z, u, p):
         strategy = self.p["strategy"]
         nominal = u["tau_nominal"]
         hit = u["detected"] > 0.5
-        theta = ca.DM(self.model.theta)
         scale = ca.DM(1.0)
         if strategy in ("none", "retract"):
             tau = nominal
             if strategy == "retract":
                 scale = ca.if_else(hit, p["retract_scale"], 1.0)
         else:
-            reaction = self.model.function("g")(u["q"], theta)
+            reaction = self.f("g", u["q"], p=p)
             if strategy == "stop":
-                reaction = reaction - gain_times(self, "K_stop", p["K_stop"], u["qdot"])
+                reaction = reaction - ca.mtimes(p["K_stop"], u["qdot"])
             elif strategy == "reflex":
-                reaction = (reaction + gain_times(self, "k_reflex", p["k_reflex"], u["r"])
-                            - gain_times(self, "D_reflex", p["D_reflex"], u["qdot"]))
+                reaction = (reaction + ca.mtimes(p["k_reflex"], u["r"])
+                            - ca.mtimes(p["D_reflex"], u["qdot"]))
             tau = ca.if_else(hit, reaction, nominal)
         return {"tau": tau, "time_scale": scale}

@@ -25,8 +25,9 @@ class Trajectory(Block):
     """Waypoint trajectory with a scalable clock.
 
     Inputs: ``time_scale`` (default 1).  Outputs: ``x_des``, ``xdot_des`` (``space:
-    cartesian``) or ``q_des``, ``qdot_des`` (``space: joint``), and ``s`` (trajectory clock,
-    s). ``xdot_des`` feeds through from ``time_scale``; the others do not.
+    cartesian``) or ``q_des``, ``qdot_des`` (``space: joint``), and ``s`` (the trajectory
+    clock, s, within [-t_start, S_N]). ``xdot_des`` feeds through from ``time_scale``, the
+    others do not.
 
     The clock is a continuous state, s(0) = -t_start, ds/dt = time_scale, held at the ends
     (ds/dt = 0 when s <= -t_start and time_scale < 0, or s >= S_N and time_scale > 0). With
@@ -116,7 +117,8 @@ class Trajectory(Block):
             slope = slope + ca.if_else(on, step * dh / durations[i], 0)
             start = start + durations[i]
         pos, vel = self.names
-        return {pos: position, vel: slope * self._rate(x, u, p), "s": x[0]}
+        clock = ca.fmin(ca.fmax(x[0], -p["t_start"]), end)
+        return {pos: position, vel: slope * self._rate(x, u, p), "s": clock}
 
     def derivative(self, t, x, z, u, p):
         return self._rate(x, u, p)

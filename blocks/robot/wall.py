@@ -1,7 +1,9 @@
 """A rigid surface in the plane as a unilateral spring-damper: the ``wall`` contact profile.
 
 Unlike a prescribed force profile, the wall's force depends on where the arm is and how it
-moves, so a collision reaction that backs off also lowers the force.
+moves, so a collision reaction that backs off also lowers the force. ``WallContact`` is
+``ContactForce`` with the profile ``wall`` added (and chosen by default); the prescribed
+profiles step, pulse and ramp stay available.
 """
 
 from __future__ import annotations
@@ -11,74 +13,88 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from hrisim.core.block import Block, Param, ParamError, Port
+from hrisim.core.block import Param, ParamError, Port
 from hrisim.core.registry import register
 
-from .collision import MODEL_PARAM, robot_model
+from .contact import ContactForce
 
 
 @register
-class WallContact(Block):
+class WallContact(ContactForce):
     """Contact of one point of the arm with a flat wall (spring-damper, push only).
 
-    Inputs: ``q``, ``qdot``.  Outputs: ``tau_ext`` (N m), ``F`` (N, on the arm),
-    ``penetration`` (m, > 0 inside the wall).
+    Inputs: ``q`` (rad), ``qdot`` (rad/s).  Outputs: ``tau_ext`` (N m), ``F`` (N, on the
+    arm) and, for the wall, ``penetration`` (m, > 0 inside the wall); all feed through from
+    q and qdot (penetration from q only).
 
-    With x_c and J_c the position and Jacobian of the contact point (default: the TCP) and n
-    the unit normal pointing out of the wall into free space::
+    With x_c and v_c = J_c qdot the position and velocity of the contact point (default: the
+    TCP; ``link`` and ``s`` as in ContactForce) and n the unit normal pointing out of the
+    wall into free space::
 
         penetration = -(x_c - position) . n
-        F           = n max(0, stiffness penetration - damping n . J_c qdot)  if penetration > 0
-                    = 0                                                        otherwise
+        F           = n max(0, stiffness penetration - damping n . v_c)  if penetration > 0
+                    = 0                                                   otherwise
         tau_ext     = J_c^T F
 
-    The force only pushes (it never pulls the arm into the wall, also while leaving) and is
-    continuous at first contact. The wall is frictionless.
+    A Kelvin-Voigt surface: the force only pushes (it never pulls the arm into the wall,
+    also while leaving, when the damping term would), and at first contact it starts at
+    damping times the approach speed. The wall is frictionless. ``profile: step | pulse | ramp``
+    gives ContactForce's prescribed forces instead.
     """
 
     type_name = "WallContact"
-    summary = "spring-damper wall F = n max(0, k depth - d n.xdot) at a point of the arm"
+    summary = "spring-damper wall F = n max(0, k depth - d n.v) at a point of the arm"
+    PROFILES: ClassVar[dict[str, tuple[str, ...]]] = {**ContactForce.PROFILES,
+                                                      "wall": ("q", "qdot")}
+    WALL: ClassVar[tuple[str, ...]] = ("position", "normal", "stiffness", "damping")
     params: ClassVar[dict[str, Param]] = {
-        "model": MODEL_PARAM,
-        "position": Param(doc="a point on the wall", unit="m"),
-        "normal": Param(doc="normal pointing out of the wall into free space (normalised)"),
+        **ContactForce.params,
+        "profile": Param("wall", "wall, or a prescribed force: step, pulse or ramp",
+                         kind="text"),
+        "position": Param(None, "a point on the wall's surface [x, y]", "m"),
+        "normal": Param(None, "normal [nx, ny] pointing out of the wall into free space "
+                        "(normalised by the block)"),
         "stiffness": Param(3000.0, "spring constant of the surface", "N/m"),
         "damping": Param(30.0, "damping of the surface", "N*s/m"),
-        "link": Param(None, "link carrying the contact point (default: the last)", kind="count"),
-        "s": Param(None, "distance of the point along the link (default: its tip)", "m"),
     }
 
     def declare(self):
-        self.model = robot_model(self)
-        n = self.model.n
+        super().declare()
+        if self.p["profile"] != "wall":
+            return
         for name in ("position", "normal"):
-            if self.p[name].size != 2:
-                raise ParamError(name, f"{name} must be a 2-D vector [x, y]", "e.g. [0.5, 0]")
+            if self.p[name] is None or np.size(self.p[name]) != 2:
+                raise ParamError(name, f"the wall needs {name} as a 2-D vector [x, y]",
+                                 "e.g. position: [0.5, 0], normal: [-1, 0]")
         if np.linalg.norm(self.p["normal"]) == 0:
             raise ParamError("normal", "the normal is zero", "e.g. [-1, 0] for a wall at +x")
-        if self.p["stiffness"].size != 1 or self.p["stiffness"] < 0:
-            raise ParamError("stiffness", "stiffness must be one non-negative number", "3000")
-        if self.p["damping"].size != 1 or self.p["damping"] < 0:
-            raise ParamError("damping", "damping must be one non-negative number", "30")
-        link = n if self.p["link"] is None else self.p["link"]
-        if not 1 <= link <= n:
-            raise ParamError("link", f"link must be 1..{n}", f"give a link from 1 to {n}")
-        self.link = link
-        if self.p["s"] is not None and self.p["s"].size != 1:
-            raise ParamError("s", "s must be one distance", "e.g. 0.2 m")
-        self.d.inputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s")}
-        self.d.outputs = {"tau_ext": Port(n, "N*m"), "F": Port(2, "N"),
-                          "penetration": Port(1, "m")}
-        self.d.feedthrough = {"tau_ext": ("q", "qdot"), "F": ("q", "qdot"),
-                              "penetration": ("q",)}
+        for name in ("stiffness", "damping"):
+            if np.size(self.p[name]) != 1 or float(self.p[name]) < 0:
+                raise ParamError(name, f"{name} must be one non-negative number",
+                                 "e.g. stiffness: 3000, damping: 30")
+        self.d.outputs["penetration"] = Port(1, "m", doc="depth of the point inside the wall")
+        self.d.feedthrough["penetration"] = ("q",)
+
+    def tunables(self):
+        out = super().tunables()
+        if self.p["profile"] == "wall":
+            out.update({name: np.atleast_1d(self.p[name]).astype(float) for name in self.WALL})
+        return out
+
+    def events_wall(self) -> list[float]:
+        return []
+
+    def _depth(self, x_c, p):
+        normal = ca.vec(p["normal"]) / ca.norm_2(ca.vec(p["normal"]))
+        return normal, -ca.dot(x_c - ca.vec(p["position"]), normal)
+
+    def force_wall(self, t, x_c, v_c, p):
+        normal, depth = self._depth(x_c, p)
+        push = p["stiffness"] * depth - p["damping"] * ca.dot(normal, v_c)
+        return normal * ca.if_else(depth > 0, ca.fmax(push, 0), 0)
 
     def output(self, t, x, z, u, p):
-        theta = ca.DM(self.model.theta)
-        s = p["s"] if "s" in p else ca.DM(self.model.params.lengths[self.link - 1])
-        point = self.model.point_function(self.link, "position")(u["q"], theta, s)
-        J = self.model.point_function(self.link, "jacobian")(u["q"], theta, s)
-        normal = ca.vec(p["normal"]) / ca.norm_2(ca.vec(p["normal"]))
-        depth = -ca.dot(point - ca.vec(p["position"]), normal)
-        push = p["stiffness"] * depth - p["damping"] * ca.dot(normal, ca.mtimes(J, u["qdot"]))
-        F = normal * ca.if_else(depth > 0, ca.fmax(push, 0), 0)
-        return {"tau_ext": ca.mtimes(J.T, F), "F": F, "penetration": depth}
+        out = super().output(t, x, z, u, p)
+        if self.p["profile"] == "wall":
+            out["penetration"] = self._depth(self.point(u["q"], p)[0], p)[1]
+        return out
