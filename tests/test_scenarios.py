@@ -241,3 +241,19 @@ def test_sampled_observer_follows_its_recursion_in_the_collision_scenario():
     # and it tracks the continuous observer's lag (within one sample of the step response)
     lagged = first_order_filter(res.time, res["contact.tau_ext"], K_I, T_ON)
     assert np.abs(res["observer.r"] - lagged).max() < 0.1
+
+
+def test_loop_through_the_observer_is_not_algebraic(tmp_path):
+    """tau = g(q) + PD - r with r read from the observer that reads this tau."""
+    blocks = {**ARM_BLOCKS,
+              "pd": {"type": "JointPD", "Kp": 18, "Kd": 12},
+              "observer": {"type": "MomentumObserver", "K_I": 10, "friction": 1},
+              "motors": {"type": "Sum", "signs": "++-"}}
+    connections = ["robot.q -> pd.q", "robot.qdot -> pd.qdot", "robot.q -> gravity.q",
+                   "pd.tau -> motors.in1", "gravity.tau -> motors.in2",
+                   "observer.r -> motors.in3", "motors.out -> robot.tau",
+                   "robot.q -> observer.q", "robot.qdot -> observer.qdot",
+                   "motors.out -> observer.tau"]
+    path = write_diagram(tmp_path / "loop.yaml", blocks, connections, {"t_end": 0.2})
+    res = load(path).simulate()
+    assert np.abs(res["observer.r"]).max() < 1e-6

@@ -1,4 +1,4 @@
-"""Robot blocks: the planar arm, its controllers, the momentum observer and contacts."""
+"""Robot blocks: the planar arm, its controllers, the momentum observer, contacts, collision
+monitoring and reactions, and trajectories."""
 
-from . import contact, control, observer, plant  # noqa: F401
-from . import collision, trajectory, wall  # noqa: F401
+from . import collision, contact, control, observer, plant, trajectory, wall  # noqa: F401
