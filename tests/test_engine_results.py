@@ -1,0 +1,226 @@
+"""What a run leaves on disk: signals.npz, signals.csv, manifest.json, written atomically;
+failed and interrupted runs leave nothing that looks complete."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import cli_env, diagram, hrisim_cli
+
+from hrisim.core.diagram import load
+
+
+def lag(t, c, k, y0=0.0):
+    return c + (y0 - c) * np.exp(-k * t)
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "fast"
+    path = diagram("lag_outer.yaml")
+    result = hrisim_cli("run", path, "--out", out, "--variant", "fast", "--set",
+                        "sub.int.x0=0.5")
+    assert result.exit_code == 0, result.output
+    return path, out, result
+
+
+def test_run_reports_what_it_did(written):
+    path, out, result = written
+    assert str(out) in result.stdout and "101 samples" in result.stdout
+
+
+def test_npz_has_time_and_one_2d_float_array_per_logged_signal(written):
+    path, out, _ = written
+    with np.load(out / "signals.npz") as z:
+        data = {k: z[k] for k in z.files}
+    # log: [sub.int.out, sub.y (= sub.int.out), scale.out, src.y]
+    assert set(data) == {"time", "sub.int.out", "scale.out", "src.y"}
+    assert data["time"].ndim == 1 and data["time"].dtype == np.float64
+    np.testing.assert_array_equal(data["time"], np.arange(101) / 100)
+    for key in ("sub.int.out", "scale.out", "src.y"):
+        assert data[key].ndim == 2 and data[key].dtype == np.float64
+        assert data[key].shape == (101, 1)
+    y = lag(data["time"], 2.0, 5.0, 0.5)  # variant fast: c = 2, k = 5; --set x0 = 0.5
+    np.testing.assert_allclose(data["sub.int.out"][:, 0], y, atol=1e-7)
+    np.testing.assert_allclose(data["scale.out"][:, 0], 10 * y, atol=1e-6)
+
+
+def test_csv_holds_the_same_numbers(written):
+    path, out, _ = written
+    lines = (out / "signals.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header == ["time", "sub.int.out[0]", "scale.out[0]", "src.y[0]"]
+    table = np.loadtxt(out / "signals.csv", delimiter=",", skiprows=1)
+    with np.load(out / "signals.npz") as z:
+        np.testing.assert_allclose(table[:, 0], z["time"], rtol=1e-9, atol=1e-12)
+        for i, key in enumerate(("sub.int.out", "scale.out", "src.y"), 1):
+            np.testing.assert_allclose(table[:, i], z[key][:, 0], rtol=1e-9, atol=1e-12)
+
+
+def test_manifest(written):
+    path, out, _ = written
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["status"] == "ok" and m["error"] is None
+    assert m["diagram"] == str(path)
+    assert m["diagram_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert m["variant"] == "fast"
+    assert m["overrides"] == {"sub.int.x0": 0.5}
+    assert m["parameters"]["sub.gain"]["k"] == 5.0
+    assert m["parameters"]["src"]["value"] == 2.0
+    assert m["parameters"]["sub.int"]["x0"] == 0.5
+    assert m["seeds"] == {}
+    solver = m["solver"]
+    assert solver["rtol"] == 1e-10 and solver["atol"] == 1e-12
+    assert solver["t_end"] == 1.0 and solver["log_step"] == 0.01
+    assert solver["method_used"] in ("cvodes", "scipy", "casadi-rk4", "rk4")
+    for package in ("hrisim", "casadi", "numpy", "scipy"):
+        assert m["versions"][package]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "result directories are private (mode 0700): results.py atomic_directory builds them "
+    "with tempfile.mkdtemp, which ignores the umask, and renames them into place unchanged; "
+    "fix: os.chmod(tmp, 0o777 & ~umask) before the rename"))
+def test_result_directory_is_not_private(written):
+    path, out, _ = written
+    assert os.stat(out).st_mode & 0o055 == 0o055 & ~_umask(), oct(os.stat(out).st_mode)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_manifest_records_seeds_and_the_noise_is_the_seeded_draw(tmp_path):
+    out = tmp_path / "noise"
+    result = hrisim_cli("run", diagram("noise.yaml"), "--out", out)
+    assert result.exit_code == 0, result.output
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["seeds"] == {"noise": 42}
+    with np.load(out / "signals.npz") as z:
+        t, noise, meas = z["time"], z["noise.y"], z["meas.out"]
+    # y(t) = mean + std w_k for t_k <= t < t_k+1, w_k the k-th draw of the seeded generator
+    draws = np.random.default_rng(42).standard_normal((21, 2)) * [0.1, 0.5]
+    k = np.floor(t / 1e-2 + 1e-9).astype(int)
+    np.testing.assert_allclose(noise, draws[k], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(meas, draws[k] + [1.0, -2.0], rtol=0, atol=1e-12)
+    again = load(diagram("noise.yaml")).simulate(method="scipy")
+    np.testing.assert_array_equal(again["noise.y"], noise)
+    other = load(diagram("noise.yaml"), set={"noise.seed": 43}).simulate()
+    assert not np.allclose(other["noise.y"], noise)
+
+
+def test_rewriting_an_existing_directory_replaces_it(tmp_path):
+    out = tmp_path / "res"
+    for x0 in ("0.0", "1.0"):
+        assert hrisim_cli("run", diagram("lag_outer.yaml"), "--out", out,
+                          "--set", f"sub.int.x0={x0}").exit_code == 0
+    with np.load(out / "signals.npz") as z:
+        assert z["sub.int.out"][0, 0] == 1.0
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]
+
+
+def test_write_that_fails_midway_leaves_no_directory(tmp_path, monkeypatch):
+    res = load(diagram("lag_outer.yaml")).simulate()
+    res.write(tmp_path / "keep")
+    before = (tmp_path / "keep" / "signals.npz").read_bytes()
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savetxt", broken)
+    with pytest.raises(OSError):
+        res.write(tmp_path / "new")
+    with pytest.raises(OSError):
+        res.write(tmp_path / "keep")
+    assert not (tmp_path / "new").exists()
+    assert (tmp_path / "keep" / "signals.npz").read_bytes() == before  # old result kept
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]  # no partial left over
+
+
+# -- failed runs ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("method", ["scipy", "cvodes", "rk4", "casadi-rk4", "euler"])
+def test_a_run_that_blows_up_fails_and_writes_only_a_failed_manifest(tmp_path, method):
+    out = tmp_path / "blowup"
+    result = hrisim_cli("run", diagram("blowup.yaml"), "--out", out, "--method", method)
+    assert result.exit_code == 1, result.output
+    assert "t = " in result.stderr
+    assert not (out / "signals.npz").exists()
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json"]
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["status"] == "failed" and "t = " in m["error"]
+    assert m["diagram_sha256"] == hashlib.sha256(diagram("blowup.yaml").read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_a_callback_returning_nan_fails_the_run(tmp_path, method):
+    out = tmp_path / "nan"
+    result = hrisim_cli("run", diagram("callback_nan.yaml"), "--out", out, "--method", method)
+    assert result.exit_code == 1
+    assert "'cb'" in result.stderr and "t = 0.5" in result.stderr
+    assert not (out / "signals.npz").exists()
+    assert json.loads((out / "manifest.json").read_text())["status"] == "failed"
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "with scipy a NaN from a callback stops solve_ivp with 'Required step size is less than "
+    "spacing between numbers' and simulate.py Run._scipy_segment raises SimulationError "
+    "without naming a block; it should run the non-finite check (Run._check) on the last "
+    "state and the callback outputs before reporting the integrator failure"))
+def test_a_callback_returning_nan_fails_the_run_with_scipy(tmp_path):
+    result = hrisim_cli("run", diagram("callback_nan.yaml"), "--out", tmp_path / "n",
+                        "--method", "scipy")
+    assert result.exit_code == 1
+    assert "'cb'" in result.stderr and "t = 0.5" in result.stderr
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "a callback whose NaN output reaches no state passes unnoticed (exit 0, NaN in "
+    "signals.npz): simulate.py Run._check returns early when every state is finite, so "
+    "non-finite outputs are only ever looked for after the state went bad"))
+def test_a_callback_returning_nan_into_no_state_fails_the_run(tmp_path, write):
+    path = write("nan_out.yaml", """
+        blocks:
+          src: {type: Constant, value: 1.0}
+          cb:
+            type: PythonFunction
+            function: test_engine_plugin:nan_after_half
+            inputs: {u: 1}
+            outputs: {y: 1}
+          gain: {type: Gain, k: 3.0}
+        connections:
+          - src.y -> cb.u
+          - cb.y -> gain.in
+        solver: {t_end: 1.0, log_step: 10 ms}
+        """)
+    result = hrisim_cli("run", path, "--out", tmp_path / "n", "--method", "rk4")
+    assert result.exit_code == 1
+    assert "'cb'" in result.stderr
+    assert not (tmp_path / "n" / "signals.npz").exists()
+
+
+def test_a_killed_run_leaves_no_complete_looking_directory(tmp_path):
+    out = tmp_path / "long"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "hrisim.cli", "run", str(diagram("long.yaml")), "--out",
+         str(out)], env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        time.sleep(3.0)  # start-up (imports, compilation) then about a second of stepping
+        assert process.poll() is None, process.communicate()
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.communicate(timeout=30)
+    assert process.returncode == -signal.SIGKILL
+    assert not (out / "signals.npz").exists()
+    assert not (out / "manifest.json").exists()
+    for leftover in tmp_path.iterdir():
+        assert leftover.name.startswith("."), leftover  # only hidden partial directories
