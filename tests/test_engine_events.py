@@ -1,0 +1,162 @@
+"""State events (threshold crossings) against the analytic crossing times, and numerical
+failures that must name the time and the first block whose output went bad."""
+
+from __future__ import annotations
+
+import re
+import sys
+
+import numpy as np
+import pytest
+from conftest import diagram
+
+from hrisim.core.diagram import load
+from hrisim.core.errors import DiagramError, SimulationError
+
+G = 9.81
+
+
+# -- a falling mass stops at the floor: x(t) = 2 - g t^2 / 2 = 0 at t = sqrt(4 / g) ------------
+@pytest.mark.parametrize("method", ["scipy", "rk4", "auto"])
+def test_falling_mass_stops_at_the_analytic_crossing(method):
+    res = load(diagram("falling.yaml")).simulate(method=method)
+    t_hit = np.sqrt(2 * 2.0 / G)
+    assert len(res.events) == 1
+    name, t_event = res.events[0]
+    assert name == "pos.out"
+    assert t_event == pytest.approx(t_hit, abs=1e-6)
+    assert res.time[-1] == pytest.approx(t_hit, abs=1e-6)
+    assert res["pos.out"][-1, 0] == pytest.approx(0.0, abs=1e-6)
+    assert res["vel.out"][-1, 0] == pytest.approx(-G * t_hit, abs=1e-6)
+    # the log before the crossing follows the parabola and never goes below the floor
+    body = res.time[:-1]
+    np.testing.assert_array_equal(body, np.arange(body.size) / 1000)
+    np.testing.assert_allclose(res["pos.out"][:-1, 0], 2.0 - G * body**2 / 2, atol=1e-6)
+    assert np.all(res["pos.out"][:-1, 0] > 0)
+
+
+def test_event_direction_is_respected(write):
+    """A rising threshold at 0 is never crossed by the falling mass: the run goes on."""
+    path = write("rising.yaml", diagram("falling.yaml").read_text().replace(
+        "falling: 0.0", "rising: 0.0"))
+    res = load(path).simulate(method="scipy", t_end=1.0)
+    assert res.events == [] and res.time[-1] == 1.0
+    assert res["pos.out"][-1, 0] == pytest.approx(2.0 - G / 2, abs=1e-6)
+
+
+def test_event_at_a_level_reached_with_either_sign(write):
+    path = write("cross.yaml", diagram("falling.yaml").read_text().replace(
+        "falling: 0.0", "crossing: 1.0"))
+    res = load(path).simulate(method="rk4")
+    assert res.events[0][1] == pytest.approx(np.sqrt(2 * 1.0 / G), abs=1e-6)
+
+
+def test_solvers_that_cannot_locate_events_refuse():
+    for method in ("cvodes", "casadi-rk4"):
+        with pytest.raises(DiagramError, match="cannot locate state events"):
+            load(diagram("falling.yaml")).simulate(method=method)
+
+
+def test_bad_event_specification(write):
+    path = write("bad.yaml", diagram("falling.yaml").read_text().replace(
+        "falling: 0.0", "falling: 0.0, rising: 1.0"))
+    with pytest.raises(DiagramError, match="exactly one of rising, falling, crossing"):
+        load(path).simulate(method="scipy")
+
+
+# -- a mode switch: below 1.5 m the acceleration changes from -g to +4 m/s^2 -------------------
+def braking_exact(t):
+    t1 = np.sqrt(2 * 0.5 / G)
+    v1 = -G * t1
+    after = 1.5 + v1 * (t - t1) + 2.0 * (t - t1) ** 2
+    return t1, np.where(t < t1, 2.0 - G * t**2 / 2, after)
+
+
+SET_ACTION_BUG = (
+    "an event 'action: {set: {...}}' crashes on Python < 3.12 with TypeError: unhashable "
+    "type: 'slice' (diagram.py Diagram._event keys Event.sets by Slot.slice); fix: key by "
+    "(start, stop) or keep a list of (slice, value) pairs")
+
+
+def _braking(method):
+    res = load(diagram("braking.yaml")).simulate(method=method)
+    t1, x = braking_exact(res.time)
+    assert res.events[0][0] == "brake"
+    assert res.events[0][1] == pytest.approx(t1, abs=1e-6)
+    assert res.time[-1] == 1.0
+    np.testing.assert_allclose(res["pos.out"][:, 0], x, atol=1e-6)
+    np.testing.assert_array_equal(res["accel.y"][:, 0], np.where(res.time < t1, -G, 4.0))
+
+
+@pytest.mark.xfail(sys.version_info < (3, 12), strict=True, reason=SET_ACTION_BUG)
+def test_event_sets_a_parameter_scipy():
+    _braking("scipy")
+
+
+@pytest.mark.xfail(strict=True, reason=SET_ACTION_BUG + "; and with rk4 a non-stopping "
+                   "event keeps the state of the whole step integrated with the old "
+                   "parameter (simulate.py Run._run_fixed ignores x_hit when stop is false) "
+                   "instead of finishing the step from t_hit with the new one: error 6.8e-3")
+def test_event_sets_a_parameter_rk4():
+    _braking("rk4")
+
+
+# -- numerical failures -------------------------------------------------------------------------
+def failure_time(message: str) -> float:
+    match = re.search(r"t = ([0-9.eE+-]+) s", message)
+    assert match, message
+    return float(match.group(1))
+
+
+# x' = 1000 x from x(0) = 1 overflows at ln(DBL_MAX) / 1000 = 0.7098 s; a discrete solution
+# x_n = r^n overflows at n = ln(DBL_MAX) / ln(r) steps (Euler: r = 2 at h = 1 ms).
+LN_MAX = np.log(np.finfo(float).max)
+OVERFLOW = {"scipy": LN_MAX / 1000, "cvodes": LN_MAX / 1000,
+            "rk4": LN_MAX / np.log(1 + 1 + 1 / 2 + 1 / 6 + 1 / 24) * 1e-3,
+            "casadi-rk4": LN_MAX / np.log(1 + 1 + 1 / 2 + 1 / 6 + 1 / 24) * 1e-3,
+            "euler": LN_MAX / np.log(2.0) * 1e-3}
+
+
+def _blowup(method):
+    with pytest.raises(SimulationError) as info:
+        load(diagram("blowup.yaml")).simulate(method=method)
+    message = str(info.value)
+    t = failure_time(message)
+    # not before the state is astronomically large, not after it overflowed (+ 2 steps)
+    assert OVERFLOW[method] * 0.5 < t <= OVERFLOW[method] + 2e-3, message
+    assert "x.out" in message and "Integrator 'x'" in message, message
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("method", ["rk4", "casadi-rk4", "euler"])
+def test_blow_up_names_the_time_and_the_block(method):
+    _blowup(method)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.xfail(strict=True, reason=(
+    "with scipy the blow-up ends in solve_ivp's step-size collapse and simulate.py "
+    "Run._scipy_segment raises 'the integrator failed' without a block; it should look for "
+    "the block whose output or state derivative is (nearly) non-finite at sol.t[-1]"))
+def test_blow_up_names_the_time_and_the_block_scipy():
+    _blowup("scipy")
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "with cvodes the failure is reported at the start of the integration segment ('at t = 0 "
+    "s' for a diagram without sample instants): simulate.py Run._run_cvodes catches the "
+    "CasADi error and calls self._check(t_a, x * nan, ...), i.e. at t_a and with every state "
+    "set to NaN, so neither the time nor the block is the real one; it should integrate "
+    "the log grid piecewise (or bisect it) to find the last finite sample"))
+def test_blow_up_names_the_time_and_the_block_cvodes():
+    _blowup("cvodes")
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_nan_names_the_first_block_that_went_bad(method):
+    """The callback goes NaN at 0.5 s and drives gain -> integrator: the callback is named."""
+    with pytest.raises(SimulationError) as info:
+        load(diagram("callback_nan.yaml")).simulate(method=method)
+    message = str(info.value)
+    assert "cb.y" in message and "PythonFunction 'cb'" in message, message
+    assert 0.5 <= failure_time(message) <= 0.5 + 1e-3 + 1e-12, message
