@@ -1,18 +1,23 @@
 # Collision reaction (report 2.7.6): the TCP follows a minimum-jerk path into a wall; the
 # momentum observer's residual trips the monitor and the reaction takes over the motors.
 #
-#   [ trajectory ] --x_des--> [ impedance ] --+                  +--------------------------+
-#        ^  s' = time_scale                  (+)--tau_nominal--> [ reaction ] --tau-->       |
-#        |                   [ gravity ] ----+                    ^   ^   |     [ robot ] --+-- q, qdot
-#        |                                                        |   |   |       ^         |
-#        +------------------------ time_scale (retract) ----------+---|---+       | tau_ext |
-#                                                                 |   |   |   [ contact ] <-+  wall at x = 0.5 m
-#                                                      detected --+   r   +--> [ observer ] <-+
-#                                                    [ monitor ] <----+---------- r ---+
+#    +----------------------- time_scale ----------------------+
+#    v                                                          |
+# [ trajectory ] --x_des--> [ impedance ] --+                   |
+#                                          (+)--tau_nominal--> [ reaction ] --tau--+
+#                           [ gravity ] ---+                    ^ detected  ^ r     |
+#                                                               |           |       v
+#                      [ monitor ] -----------------------------+           |   [ robot ] --+
+#                           ^                                               |       ^       |
+#                           +------------------- r ------------ [ observer ]   tau_ext  q, qdot
+#                                                           (reads tau, q, qdot)    |       |
+#                                                                [ contact: wall ] <--------+
 #
-# Loop robot -> observer -> monitor -> reaction -> robot: the monitor (1 ms, no feedthrough)
-# breaks it, so it is not algebraic. The observer sees the reaction's torque (what the motors
-# apply) and models the plant's friction f = 1, so r ~ tau_ext with r' = K_I (tau_ext - r).
+# q and qdot of the robot also go to impedance, gravity, reaction and observer.
+# The loop robot -> observer -> monitor -> reaction -> robot is not algebraic: the monitor
+# (sampled at 1 ms) has no feedthrough, nor has the robot (tau acts on qddot). The observer
+# sees the reaction's torque (what the motors apply) and models the plant's friction f = 1,
+# so r ~ tau_ext with r' = K_I (tau_ext - r).
 # Path: from the TCP's start [0.281, -0.935] m (q0 = [-60, -30, 20] deg) to [0.75, -0.5] m in
 # 2 s; the wall is the vertical surface x = 0.5 m, free space at x < 0.5 (normal [-1, 0]).
 # The monitor latches, so the reaction keeps control once the residual has decayed.

@@ -105,10 +105,14 @@ class CollisionReaction(RobotBlock):
         reflex   tau = g(q) + k_reflex r - D_reflex qdot      (yield along the contact force)
         retract  tau = tau_nominal, time_scale = retract_scale (< 0 reverses, 0..1 slows)
 
-    The reflex uses r ~ tau_ext = J_c^T F: the added torque k_reflex J_c^T F does positive
-    work on the contact point moving along F, so the arm gives way to the contact (as if the
-    external force were 1 + k_reflex times larger) and D_reflex brings it to rest once the
-    residual has decayed. The observer must see the reaction's tau as the applied torque.
+    The reflex uses r ~ tau_ext = J_c^T F (after the observer lag, r' = K_I (tau_ext - r)):
+    the added torque k_reflex J_c^T F has power qdot^T k_reflex J_c^T F = k_reflex v_c . F,
+    so it drives the contact point along F and the arm gives way as if the contact force
+    were 1 + k_reflex times larger; D_reflex brings it to rest once the residual has
+    decayed. It reads the joint residual rather than J^T F_hat: for a contact at the TCP the
+    two agree (J^T J^{+T} r = r when r = J^T F), for a contact on another link the
+    projection onto TCP forces would lose part of it. The observer must see the reaction's
+    tau as the applied torque.
     Feedthrough is exact per strategy (tau from detected and the signals its law uses;
     time_scale from detected only for retract).
     """
