@@ -150,6 +150,14 @@ def test_trajectory_clock_rate_and_clamps():
     out = evaluate(traj, x=[2.0], time_scale=-0.5)              # middle of segment 2
     assert np.allclose(out["x_des"], 2.0) and np.allclose(out["xdot_des"], 2.0 / 2 * 1.875 * -0.5)
     assert np.allclose(evaluate(traj, x=[1.0])["xdot_des"], 0.0)  # rests at the waypoint
+    late = make_block("Trajectory", waypoints=[[0.0], [1.0]], durations=1.0, t_start=0.5)
+    assert np.array_equal(late.d.x0, [-0.5]) and late.time_events() == [1.5]
+    assert evaluate(late, x=[-0.2])["x_des"] == 0 and evaluate(late, x=[-0.2])["s"] == -0.2
+    assert derivative(late, x=[-0.5], time_scale=-1) == 0
+    linear = make_block("Trajectory", waypoints=[[0.0], [1.0]], durations=1.0, t_start=0.5,
+                        interpolation="linear")
+    assert evaluate(linear, x=[-0.2])["xdot_des"] == 0      # waiting: x_des is constant
+    assert evaluate(linear, x=[0.2])["xdot_des"] == 1
 
 
 def test_linear_and_joint_space_trajectories():

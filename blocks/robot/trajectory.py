@@ -35,6 +35,7 @@ class Trajectory(Block):
 
         x_des    = w_0 + sum_i (w_i - w_{i-1}) h((sigma - S_{i-1}) / d_i)   (argument in [0, 1])
         xdot_des = (w_i - w_{i-1}) / d_i h'((sigma - S_{i-1}) / d_i) ds/dt  on segment i
+                   (0 while s < 0)
 
     with h the minimum-jerk polynomial 10 t^3 - 15 t^4 + 6 t^5 (rest at every waypoint) or
     h(t) = t (``linear``). time_scale 0..1 slows the motion, a negative one runs it backwards.
@@ -118,7 +119,9 @@ class Trajectory(Block):
             start = start + durations[i]
         pos, vel = self.names
         clock = ca.fmin(ca.fmax(x[0], -p["t_start"]), end)
-        return {pos: position, vel: slope * self._rate(x, u, p), "s": clock}
+        on_path = ca.logic_and(x[0] >= 0, x[0] <= end)   # not while waiting at the start
+        rate = ca.if_else(on_path, self._rate(x, u, p), 0)
+        return {pos: position, vel: slope * rate, "s": clock}
 
     def derivative(self, t, x, z, u, p):
         return self._rate(x, u, p)
