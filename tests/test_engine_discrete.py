@@ -122,12 +122,32 @@ def test_hold_of_a_ramp(method):
     np.testing.assert_allclose(res["ramp.y"][:, 0], 0.5 + 3.0 * t, rtol=0, atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason=(
+CVODES_NO_STATE = (
     "cvodes on a diagram without continuous state fails in CasADi ('Ill-posed ODE - no "
-    "state', simulate.py Run._run_cvodes builds ca.integrator with nx = 0); it should "
-    "skip integration (or auto-switch) when sys.x.size == 0"))
+    "state', simulate.py Run._run_cvodes builds ca.integrator with nx = 0), and 'auto' picks "
+    "cvodes for a diagram with neither states nor sample times (Run.method); it should skip "
+    "integration when sys.x.size == 0")
+
+
+@pytest.mark.xfail(strict=True, reason=CVODES_NO_STATE)
 def test_hold_of_a_ramp_with_cvodes():
     test_hold_of_a_ramp("cvodes")
+
+
+@pytest.mark.xfail(strict=True, reason=CVODES_NO_STATE)
+def test_static_diagram_with_auto(write):
+    path = write("static.yaml", """
+        blocks:
+          s: {type: Sine, amplitude: 2.0, frequency: 5 Hz}
+          g: {type: Gain, k: -3.0}
+        connections:
+          - s.y -> g.in
+        log: [g.out]
+        solver: {t_end: 0.2, log_step: 1 ms}
+        """)
+    res = load(path).simulate()
+    np.testing.assert_allclose(res["g.out"][:, 0], -6.0 * np.sin(2 * np.pi * 5 * res.time),
+                               atol=1e-12)
 
 
 def test_hold_with_offset(write):

@@ -1,0 +1,148 @@
+"""User block classes (registered from a module, or named by module path) and the
+PythonFunction callback block, against closed forms.
+
+tests/diagrams/user_blocks.yaml: ramp u = 2 t; affine = 3 u - 1 (TestAffine, registered by
+``imports: [test_engine_plugin]``); cube = affine^3 (test_engine_plugin.CubeBlock); a
+callback y = u^2, w = [t, 2 t]; area = integral of y = 4 t^3 / 3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import diagram, hrisim_process
+
+from hrisim.core.block import Block, Param, Port
+from hrisim.core.diagram import load
+from hrisim.core.errors import DiagramError
+from hrisim.core.registry import block_types, register, resolve
+
+
+@pytest.fixture(scope="module")
+def user():
+    return load(diagram("user_blocks.yaml"))
+
+
+def test_registered_and_module_path_blocks(user):
+    res = user.simulate(method="scipy")
+    u = 2 * res.time
+    np.testing.assert_allclose(res["affine.out"][:, 0], 3 * u - 1, atol=1e-12)
+    np.testing.assert_allclose(res["cube.out"][:, 0], (3 * u - 1) ** 3, atol=1e-12)
+    assert type(user.blocks["affine"]).__name__ == "AffineBlock"
+    assert type(user.blocks["cube"]).__name__ == "CubeBlock"
+
+
+def test_user_block_parameters_are_tunable(user):
+    res = load(diagram("user_blocks.yaml"), set=["affine.a=-1", "affine.b=0.25"]).simulate(
+        method="scipy")
+    np.testing.assert_allclose(res["affine.out"][:, 0], -2 * res.time + 0.25, atol=1e-12)
+
+
+def test_callback_drives_the_compiled_diagram_scipy(user):
+    res = user.simulate(method="scipy")
+    np.testing.assert_allclose(res["area.out"][:, 0], 4 * res.time**3 / 3, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_callback_is_held_over_each_fixed_step(user, method):
+    """Fixed steps hold the callback's output over a step: area = left Riemann sum of y."""
+    res = user.simulate(method=method, step="1 ms")
+    h = 1e-3
+    k = np.round(res.time / h).astype(int)
+    left_sum = np.concatenate([[0.0], np.cumsum(4 * (np.arange(1000) * h) ** 2 * h)])
+    np.testing.assert_allclose(res["area.out"][:, 0], left_sum[k], atol=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "logged outputs of an opaque block (PythonFunction) are wrong: with rk4/euler every "
+    "logged row holds the values of the last step, because simulate.py Run._sample keeps "
+    "np.asarray(e) (a view, not a copy) and Run._opaque_e then overwrites e in place; with "
+    "scipy the samples at segment boundaries (here t_end) use e from the segment start "
+    "(y(1 s) logged as 0); fix: copy e in _sample and recompute _opaque_e at boundaries"))
+@pytest.mark.parametrize("method", ["scipy", "rk4"])
+def test_callback_outputs_are_logged(user, method):
+    res = user.simulate(method=method)
+    t = res.time
+    np.testing.assert_allclose(res["cb.y"][:, 0], (2 * t) ** 2, atol=1e-12)
+    np.testing.assert_allclose(res["cb.w"], np.column_stack([t, 2 * t]), atol=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "cvodes and casadi-rk4 accept a diagram with an opaque block and silently freeze its "
+    "outputs at their t = 0 values (area stays 0): simulate.py Run.run checks only events "
+    "against the method; it should refuse (DiagramError) or fall back to scipy/rk4"))
+@pytest.mark.parametrize("method", ["cvodes", "casadi-rk4"])
+def test_callback_with_compiled_solvers(user, method):
+    try:
+        res = user.simulate(method=method)
+    except DiagramError:
+        return
+    np.testing.assert_allclose(res["area.out"][:, 0], 4 * res.time**3 / 3, atol=1e-3)
+
+
+def test_auto_uses_scipy_with_a_callback(user):
+    assert user.simulate().method == "scipy"
+
+
+def test_imports_key_registers_blocks_in_a_fresh_process(tmp_path):
+    out = tmp_path / "res"
+    done = hrisim_process("run", str(diagram("user_blocks.yaml")), "--out", str(out),
+                          "--no-plots")
+    assert done.returncode == 0, done.stderr
+    with np.load(out / "signals.npz") as z:
+        np.testing.assert_allclose(z["affine.out"][:, 0], 6 * z["time"] - 1, atol=1e-12)
+
+
+def test_without_imports_the_type_is_unknown_in_a_fresh_process(write):
+    path = write("noimport.yaml", """
+        blocks:
+          c: {type: Constant, value: 1.0}
+          a: {type: TestAffine}
+        connections:
+          - c.y -> a.in
+        """)
+    done = hrisim_process("check", str(path))
+    assert done.returncode == 2
+    assert f"{path}:3: " in done.stderr and "unknown block type 'TestAffine'" in done.stderr
+
+
+def test_bad_module_paths(write):
+    path = write("bad.yaml", """
+        imports: [no_such_module_here]
+        blocks:
+          a: {type: test_engine_plugin.NoSuchClass}
+          b: {type: test_engine_plugin.square_and_time}
+          c:
+            type: PythonFunction
+            function: test_engine_plugin:no_such_function
+            outputs: {y: 1}
+        """)
+    with pytest.raises(DiagramError) as info:
+        load(path)
+    text = "\n".join(map(str, info.value.problems))
+    assert len(info.value.problems) == 4, text
+    assert "cannot import 'no_such_module_here'" in text
+    assert "cannot import block class 'test_engine_plugin.NoSuchClass'" in text
+    assert "'test_engine_plugin.square_and_time' is not a hrisim Block class" in text
+    assert "cannot import 'test_engine_plugin:no_such_function'" in text
+
+
+def test_register_and_resolve():
+    @register
+    class Twice(Block):
+        type_name = "TestTwice"
+        summary = "out = 2 in"
+        params = {"k": Param(2.0)}
+
+        def declare(self):
+            self.d.inputs = {"in": Port(1)}
+            self.d.outputs = {"out": Port(1)}
+
+        def output(self, t, x, z, u, p):
+            return {"out": p["k"] * u["in"]}
+
+    assert resolve("TestTwice") is Twice and "TestTwice" in block_types()
+    with pytest.raises(TypeError):
+        register(type("Nameless", (Block,), {}))
+    with pytest.raises(KeyError, match="did you mean 'TestTwice'"):
+        resolve("TestTwic")
