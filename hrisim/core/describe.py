@@ -49,7 +49,7 @@ def describe_diagram(d) -> str:
     lines += ["", "connections:"]
     width = max((len(str(w.src)) for w in d.loaded.wires), default=10)
     for w in d.loaded.wires:
-        size = d.blocks[w.src.block].out_size[w.src.port]
+        size = len(w.src.indices(d.blocks[w.src.block].out_size[w.src.port]))
         lines.append(f"  {w.src!s:{width}s} -> {w.dst!s:30s} size {size}")
     lines += ["", "execution order (outputs):"]
     lines += [f"  {i + 1:3d}. {b}.{p}" for i, (b, p) in enumerate(d.graph.order)]

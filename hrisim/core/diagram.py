@@ -33,8 +33,9 @@ def structure_key(loaded: Loaded, graph: Graph) -> str:
         structural = {k: v for k, v in block.p.items() if block.params[k].kind != "array"}
         shapes = {k: list(np.shape(v)) for k, v in block.tunables().items()}
         parts.append([name, type(block).__module__, block.type_name, repr(structural), shapes,
-                      block.in_size, block.out_size, block.d.x0.size, block.d.z0.size,
-                      sorted(graph.defaulted)])
+                      block.in_size, block.out_size, block.d.x0.size, block.d.z0.size])
+    parts.append([[name, port, np.asarray(loaded.blocks[name].d.inputs[port].default).tolist()]
+                  for name, port in sorted(graph.defaulted)])
     parts.append([[str(w.src), str(w.dst)] for w in loaded.wires])
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 

@@ -285,7 +285,9 @@ class Run:
             k1 = f(t, X, Z, P, E)
             k2 = f(t + h / 2, X + h / 2 * k1, Z, P, E)
             k3 = f(t + h / 2, X + h / 2 * k2, Z, P, E)
-            k4 = f(t + h, X + h * k3, Z, P, E)
+            # The last stage looks at the end of the step from inside it, so that a timed
+            # event exactly at t + h (a step switching on) acts from the next step on.
+            k4 = f(t + h * (1 - 1e-9), X + h * k3, Z, P, E)
             x_next = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         return ca.Function("step", [t, X, Z, P, E, h], [x_next])
 
