@@ -102,12 +102,9 @@ def test_first_order_lag_step_response(lag, method):
     _check_lag(lag.simulate(method=method))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "fixed-step RK4 steps into the Step one step early: the step that ends at t_step "
-    "evaluates its last stage k4 at t + h = t_step, where the Step already reads 'after' "
-    "(simulate.py Run._step_function); error h/6 * jump / T = 6.7e-5"))
 @pytest.mark.parametrize("method", ["rk4", "casadi-rk4"])
 def test_first_order_lag_step_response_fixed_step(lag, method):
+    """The fixed step that ends at t_step must not see the step in its last stage."""
     _check_lag(lag.simulate(method=method, step="0.1 ms"))
 
 
@@ -121,3 +118,14 @@ def test_step_on_a_log_instant_is_right_continuous(lag):
     assert res["y.out"][i, 0] == pytest.approx(0.0, abs=1e-9)
     assert res["y.out"][i + 1, 0] == pytest.approx(1 - np.exp(-0.001 / T_LAG), abs=1e-9)
     _check_lag(res, t_step=0.5)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "when t_end is not on the log grid the final instant is not logged (t_end = 0.5005 s, "
+    "log every 1 ms: the last sample is at 0.5 s): simulate.py Run._setup_clock takes the "
+    "log ticks from clock.hits(log_step, 0, end_tick) only; end_tick should be added"))
+@pytest.mark.parametrize("method", ["scipy", "rk4"])
+def test_the_final_instant_is_logged(lag, method):
+    res = lag.simulate(t_end=0.5005, method=method)
+    assert res.time[-1] == 0.5005
+    assert res["y.out"][-1, 0] == pytest.approx(lag_exact(np.array(0.5005)), abs=1e-6)

@@ -148,6 +148,7 @@ def test_write_that_fails_midway_leaves_no_directory(tmp_path, monkeypatch):
 
 
 # -- failed runs ---------------------------------------------------------------------------------
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize("method", ["scipy", "cvodes", "rk4", "casadi-rk4", "euler"])
 def test_a_run_that_blows_up_fails_and_writes_only_a_failed_manifest(tmp_path, method):
     out = tmp_path / "blowup"
