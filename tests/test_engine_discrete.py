@@ -224,3 +224,28 @@ def _ticks_or_none(clock, seconds):
 def test_clock_ticks_round_trip_near_zero(clock):
     for k in range(0, 20000):
         assert clock.ticks(clock.time(k)) == k
+
+
+@pytest.mark.parametrize("method", ALL_METHODS)
+def test_holds_in_series_update_from_the_values_just_before_the_instant(method):
+    """first(t_k) = ramp(t_k); second(t_k) = first(t_k^-); slow(t_10j) = second(t_10j^-)."""
+    res = load(diagram("hold_chain.yaml")).simulate(method=method)
+    t = res.time
+    np.testing.assert_array_equal(t, np.arange(201) / 2000)
+    k = last_sample(t, 1e-3)
+
+    def first_before(k):  # held from the previous instant, the initial value before t_0
+        return np.where(k >= 1, (k - 1) / 1000, -1.0)
+
+    def second_before(k):
+        return np.where(k >= 1, first_before(k - 1), -2.0)
+
+    np.testing.assert_allclose(res["first.out"][:, 0], k / 1000, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(res["second.out"][:, 0], first_before(k), rtol=0, atol=1e-15)
+    j = last_sample(t, 1e-2)
+    slow = second_before(10 * j)
+    np.testing.assert_allclose(res["slow.out"][:, 0], slow, rtol=0, atol=1e-15)
+    levels = second_before(10 * np.arange(11))
+    before = np.concatenate([[0.0], np.cumsum(levels * 1e-2)])
+    np.testing.assert_allclose(res["area.out"][:, 0], before[j] + slow * (t - j / 100),
+                               rtol=0, atol=1e-12)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 from conftest import diagram, hrisim_cli, line_containing
 
@@ -478,3 +479,46 @@ def test_execution_order_respects_feedthrough():
     for before, after in (("pos.out", "spring.out"), ("vel.out", "damper.out"),
                           ("spring.out", "acc.out"), ("damper.out", "acc.out")):
         assert position[before] < position[after]
+
+
+def test_wiring_selected_elements(write):
+    path = write("idx.yaml", """
+        blocks:
+          c: {type: Constant, value: [1.0, 2.0, 3.0]}
+          i: {type: Integrator, x0: [0, 0]}
+          j: {type: Integrator, x0: [0, 0, 0]}
+        connections:
+          - c.y[1:3] -> i.in
+          - c.y[2] -> j.in[0]
+          - c.y[0] -> j.in[1]
+          - c.y[-1] -> j.in[2]
+        log: [i.out, j.out]
+        solver: {t_end: 0.5, log_step: 0.1}
+        """)
+    res = load(path).simulate(method="rk4")
+    np.testing.assert_allclose(res["i.out"][-1], [1.0, 1.5], atol=1e-12)   # 0.5 s * [2, 3]
+    np.testing.assert_allclose(res["j.out"][-1], [1.5, 0.5, 1.5], atol=1e-12)
+
+
+def test_selected_element_out_of_range(write):
+    path = write("bad.yaml", """
+        blocks:
+          c: {type: Constant, value: [1.0, 2.0, 3.0]}
+          k: {type: Integrator}
+        connections:
+          - c.y[5] -> k.in
+        """)
+    p = find(problems_of(path), "index 5 is out of range for size 3")
+    assert_place(p, path, "c.y[5]")
+
+
+def test_partly_driven_input_names_the_missing_elements(write):
+    path = write("bad.yaml", """
+        blocks:
+          c: {type: Constant, value: 1.0}
+          j: {type: Integrator, x0: [0, 0, 0]}
+        connections:
+          - c.y -> j.in[1]
+        """)
+    p = find(problems_of(path), r"j\.in: input is not driven \(elements \[0, 2\]\)")
+    assert_place(p, path, "j: {type: Integrator")
