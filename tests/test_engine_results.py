@@ -225,3 +225,23 @@ def test_a_killed_run_leaves_no_complete_looking_directory(tmp_path):
     assert not (out / "manifest.json").exists()
     for leftover in tmp_path.iterdir():
         assert leftover.name.startswith("."), leftover  # only hidden partial directories
+
+
+def test_default_directory_and_log_all(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = hrisim_cli("run", diagram("lag_outer.yaml"), "--variant", "fast", "--log", "all")
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "out" / "lag_outer-fast"
+    with np.load(out / "signals.npz") as z:
+        keys = set(z.files)
+    assert keys == {"time", "src.y", "sub.err.out", "sub.gain.out", "sub.int.out", "scale.out"}
+    assert json.loads((out / "manifest.json").read_text())["variant"] == "fast"
+
+
+def test_result_at_and_python_write(tmp_path):
+    res = load(diagram("lag_outer.yaml")).simulate()
+    assert res.at("sub.y", 0.503)[0] == pytest.approx(lag(0.5, 3.0, 2.0), abs=1e-7)
+    out = res.write(tmp_path / "api", plots=False)
+    with np.load(out / "signals.npz") as z:
+        np.testing.assert_array_equal(z["sub.int.out"], res["sub.int.out"])
+        np.testing.assert_array_equal(z["time"], res.time)
