@@ -22,6 +22,10 @@ import numpy as np
 from hrisim.blocks.robot.model import arm_model
 from hrisim.blocks.robot.params import ArmParameters
 
+from hrisim.core.block import ParamError
+
+from .block import Fmu
+from .cache import cached_fmu
 from .spec import FmuModelSpec
 
 _THETA_UNITS = {"l": "m", "m": "kg", "c": "m", "I": "kg.m2"}
@@ -116,3 +120,61 @@ def plant_fmu_spec(params: ArmParameters, friction=0.0, q0=0.0, qdot0=0.0,
         input_names=names["inputs"], u0=np.zeros(2 * n), output_names=names["outputs"],
         parameter_names=theta_names + friction_names,
         p0=np.concatenate([params.vector(), friction_values]), units=units, cs_step=cs_step)
+
+
+class PlanarArmFmu(Fmu):
+    """``PlanarArm`` with ``implementation: fmu``: the same ports and parameters, evaluated
+    by the plant FMU of :func:`plant_fmu_spec` (exported on first use into the FMU cache).
+
+    The FMU is built from the robot, the friction and ``fmu_step`` (its internal RK4 step,
+    equal to the communication step); ``q0`` and ``qdot0`` are set as start values, so
+    runs from other initial states reuse the cached FMU.  See :class:`Fmu` for the order of
+    exchange of Co-Simulation and for Model Exchange.
+    """
+
+    type_name = "PlanarArm"
+
+    @classmethod
+    def _native_class(cls):
+        from hrisim.blocks.robot.plant import PlanarArm
+
+        return PlanarArm
+
+    def __init__(self, name, values=None, base_dir=None):
+        native_cls = self._native_class()
+        self.params = native_cls.params
+        self.summary = native_cls.summary
+        super().__init__(name, values, base_dir)
+
+    def declare(self):
+        # The native block checks the parameters and defines the contract (ports, state).
+        native = self._native_class()(self.name, {**self.p, "implementation": "native"},
+                                      base_dir=self.base_dir)
+        self.native = native
+        n = native.n
+        spec = plant_fmu_spec(native.model.params, native.friction, 0.0, 0.0,
+                              cs_step=float(np.asarray(self.p["fmu_step"]).reshape(-1)[0]))
+        try:
+            path = cached_fmu(spec)
+        except RuntimeError as exc:
+            raise ParamError("implementation", f"cannot build the plant FMU: {exc}",
+                             "install a C compiler (gcc), or use implementation: native") \
+                from exc
+        self.open_fmu(path, {"q": native.d.x0[:n], "qdot": native.d.x0[n:]},
+                      self.p["fmu_interface"], self.p["fmu_step"],
+                      param_names={"path": "implementation", "start_values": "q0",
+                                   "interface": "fmu_interface", "step": "fmu_step"})
+        if [(p.name, p.size) for p in self.input_map] != \
+                [(k, v.size) for k, v in native.d.inputs.items()] or \
+                [(p.name, p.size) for p in self.output_map] != \
+                [(k, v.size) for k, v in native.d.outputs.items()]:
+            raise ParamError("implementation", f"the plant FMU {path} does not have the ports "
+                             "of PlanarArm", "delete it from the FMU cache")
+        self.d.inputs, self.d.outputs = dict(native.d.inputs), dict(native.d.outputs)
+        self.d.feedthrough = dict(native.d.feedthrough)
+
+    def state_names(self) -> list[str]:
+        return self.native.state_names() if self.interface == "me" else []
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.type_name}, plant FMU {self.interface})"

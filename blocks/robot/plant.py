@@ -10,7 +10,7 @@ from hrisim.core.registry import register
 
 from .common import MODEL, RobotBlock
 
-IMPLEMENTATIONS = ("native",)
+IMPLEMENTATIONS = ("native", "fmu")
 
 
 @register
@@ -28,6 +28,12 @@ class PlanarArm(RobotBlock):
 
     with f the viscous friction coefficient (one for all joints or one per joint; 0 = off)
     and qddot from the articulated-body algorithm of the robot model.
+
+    ``implementation: fmu`` evaluates the same equations in a plant FMU exported from the
+    robot model (built once and cached, see ``hrisim.fmus``), with the same ports: through
+    Co-Simulation (``fmu_interface: cs``, the block then samples at ``fmu_step``, outputs
+    y(t_k) held, inputs sampled just before each instant, one step of delay) or Model
+    Exchange (``fmu_interface: me``, the engine integrates the FMU's states).
     """
 
     type_name = "PlanarArm"
@@ -38,16 +44,25 @@ class PlanarArm(RobotBlock):
         "qdot0": Param(0.0, "initial joint rates", "rad/s"),
         "friction": Param(0.0, "viscous joint friction f, tau_f = -f qdot (0 = off)",
                           "N*m*s/rad"),
-        "implementation": Param("native", "how the dynamics are evaluated: native (CasADi)",
-                                kind="text"),
+        "implementation": Param("native", "how the dynamics are evaluated: native (CasADi) "
+                                "or fmu (an exported plant FMU)", kind="text"),
+        "fmu_interface": Param("cs", "with implementation fmu: cs (co-simulation) or me "
+                               "(model exchange)", kind="text", choices=("cs", "me")),
+        "fmu_step": Param(1e-3, "with implementation fmu and cs: the communication step", "s"),
     }
+
+    def __new__(cls, name=None, values=None, base_dir=None):
+        if cls is PlanarArm and (values or {}).get("implementation") == "fmu":
+            from hrisim.fmus.plant import PlanarArmFmu
+
+            return PlanarArmFmu(name, values, base_dir=base_dir)
+        return super().__new__(cls)
 
     def declare(self):
         if self.p["implementation"] not in IMPLEMENTATIONS:
             raise ParamError("implementation",
-                             f"implementation '{self.p['implementation']}' is not available; "
-                             "only 'native' (the CasADi model) is implemented",
-                             "write implementation: native")
+                             f"implementation '{self.p['implementation']}' is not available",
+                             "write implementation: native (the CasADi model) or fmu")
         self.load_model()
         n = self.n
         q0, qdot0 = self.per_joint("q0"), self.per_joint("qdot0")
