@@ -1,0 +1,79 @@
+"""Command-line entry points of the linear analysis: ``design-damping`` and ``analyze``.
+
+They are click commands; ``hrisim.cli`` adds them to the ``hrisim`` group.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from .report import DEFAULT_Q_DESIGN
+
+__all__ = ["analyze", "design_damping"]
+
+
+def _fail(message: str, code: int) -> None:
+    click.secho("error:", fg="red", bold=True, err=True, nl=False)
+    click.echo(" " + message, err=True)
+    sys.exit(code)
+
+
+@click.command(name="design-damping")
+@click.option("--kp", required=True, help="stiffness K_p: scalar, per joint '[a, b, c]' or a "
+              "matrix, N m/rad unless a unit is given")
+@click.option("--zeta", required=True, help="damping ratio of every mode")
+@click.option("--q-design", default=DEFAULT_Q_DESIGN, show_default=True,
+              help="configuration of the design (rad unless a unit is given)")
+@click.option("--model", default="planar3", show_default=True,
+              help="robot: planar3, planarN or a robot YAML file")
+@click.option("--json", "as_json", is_flag=True, help="print a JSON object (Kd, omega, zeta)")
+def design_damping(kp, zeta, q_design, model, as_json):
+    """Design K_d = 2 zeta sqrtm(M(q_design) K_p) (report eq. 6) and list the modes."""
+    from hrisim.core.units import UnitError
+
+    from .report import damping_report, damping_text, to_json
+
+    try:
+        result = damping_report(kp, zeta, q_design, model)
+    except (UnitError, ValueError) as exc:
+        _fail(str(exc), 2)
+    if as_json:
+        keys = ("Kd", "omega", "zeta", "Kp", "M", "q_design_rad", "zeta_design", "model")
+        click.echo(json.dumps(to_json({k: result[k] for k in keys}), indent=2))
+    else:
+        click.echo(damping_text(result))
+
+
+@click.command(name="analyze")
+@click.argument("diagram", type=click.Path(dir_okay=False, exists=True))
+@click.option("--variant", "-v", help="name of one of the diagram's variants")
+@click.option("--at", "at", multiple=True, metavar="BLOCK.PARAM=VALUE",
+              help="parameter of the operating point, e.g. robot.q0='[-60, -30, 20] deg' "
+              "(repeatable; default: the diagram's initial state)")
+@click.option("--equilibrium", is_flag=True,
+              help="search the equilibrium from the operating point before linearising")
+@click.option("--no-simulation", is_flag=True,
+              help="skip the simulations the report compares with")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="directory for report.md, report.html, figures and analysis.json")
+def analyze(diagram, variant, at, equilibrium, no_simulation, out_dir):
+    """Linear analysis of DIAGRAM: poles, modes, impedance damping, observer bandwidth."""
+    from hrisim.core.errors import DiagramError, SimulationError
+    from hrisim.core.loader import parse_override
+
+    from .report import analyze as run_analysis
+
+    try:
+        overrides = dict(parse_override(text) for text in at)
+        result = run_analysis(diagram, out_dir, variant, overrides, equilibrium,
+                              not no_simulation)
+    except DiagramError as exc:
+        _fail(str(exc), 2)
+    except (SimulationError, ValueError) as exc:
+        _fail(str(exc), 1)
+    sections = ", ".join(result["sections"]) or "nothing to analyse"
+    click.echo(f"{diagram}{' --variant ' + variant if variant else ''}: {sections} "
+               f"in {result['wall_time_s']:.1f} s -> {out_dir}/report.html")
