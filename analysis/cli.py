@@ -15,6 +15,20 @@ from .report import DEFAULT_Q_DESIGN
 __all__ = ["analyze", "design_damping"]
 
 
+def parse_at(text: str) -> tuple[str, object]:
+    """``block.param=value``; the value read as YAML, or kept as text with units
+    (``robot.q0=[-60, -30, 20] deg``) when it is not YAML."""
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key:
+        raise click.BadParameter(f"'{text}' is not block.param=value", param_hint="--at")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError:
+        return key.strip(), value.strip()
+
+
 def _fail(message: str, code: int) -> None:
     click.secho("error:", fg="red", bold=True, err=True, nl=False)
     click.echo(" " + message, err=True)
@@ -62,12 +76,11 @@ def design_damping(kp, zeta, q_design, model, as_json):
 def analyze(diagram, variant, at, equilibrium, no_simulation, out_dir):
     """Linear analysis of DIAGRAM: poles, modes, impedance damping, observer bandwidth."""
     from hrisim.core.errors import DiagramError, SimulationError
-    from hrisim.core.loader import parse_override
 
     from .report import analyze as run_analysis
 
     try:
-        overrides = dict(parse_override(text) for text in at)
+        overrides = dict(parse_at(text) for text in at)
         result = run_analysis(diagram, out_dir, variant, overrides, equilibrium,
                               not no_simulation)
     except DiagramError as exc:
