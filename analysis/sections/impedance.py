@@ -152,7 +152,12 @@ def _linearised(ctx: Context, imp: str, q_op: np.ndarray, friction, K, D, Lam) -
             "q": op.x[iq], "friction": np.asarray(d.blocks[robot].friction, dtype=float)}
 
 
+ZERO_POLE = 1e-6  # |s| below which a pole is shown as 0 (the self-motion's free position)
+
+
 def _pole_text(p) -> str:
+    if abs(p) < ZERO_POLE:
+        return "0"
     return fmt(p.real) if abs(p.imag) < 1e-9 * max(1.0, abs(p)) else \
         f"{fmt(p.real)} {'+' if p.imag > 0 else '-'} {fmt(abs(p.imag))}j"
 
@@ -235,13 +240,13 @@ def impedance_section(ctx: Context) -> Section | None:
                      f"Lambda x'' + D x' + K x = 0 has the poles {model_text}, found among "
                      f"them to {fmt(lin['match'], 2)} (relative); the rest, {rest_text}, "
                      "belong to the self-motion, which the impedance does not stiffen (a "
-                     "double pole at 0).")
+                     f"double pole at 0; shown as 0 below |s| = {fmt(ZERO_POLE)}).")
         else:
             zeta = lin["damp_zeta"]
             sec.text(f"Linearised {label} (the diagram's friction "
                      f"{matrix_text(lin['friction'])}): the poles and their damping ratios "
                      "-Re(s)/|s| are "
-                     + ", ".join(f"{_pole_text(p)} ({fmt(z, 3)})"
+                     + ", ".join(f"{_pole_text(p)} ({fmt(z, 3) if abs(p) >= ZERO_POLE else '-'})"
                                  for p, z in zip(lin["poles"], zeta))
                      + ". Friction acts in joint space and couples the self-motion with the "
                      "TCP, so the 2-DOF model without friction is off by up to "
@@ -273,9 +278,12 @@ def impedance_section(ctx: Context) -> Section | None:
     sec.text(f"Over the (q2, q3) grid ({GRID_POINTS} x {GRID_POINTS} points, excluding "
              f"configurations with sqrt(det(J J^T)) < {fmt(SINGULAR_W)} m^2), the smallest "
              f"damping ratio ranges from {fmt(lo)} to {fmt(hi)}; it is {fmt(min(modes.zeta))} "
-             f"at the operating point. Near the stretched or folded singular configurations "
+             f"at the operating point. The smallest value is at (q2, q3) = "
+             f"{matrix_text(numbers['grid']['smallest_zeta_at_q23_deg'], 4)} deg, next to the "
+             "excluded singular configurations (links aligned, stretched or folded): there "
              "Lambda grows without bound along the lost direction, omega falls to 0 and so "
-             "does zeta = d / (2 sqrt(k lambda)).")
+             "does zeta = d / (2 sqrt(k lambda)), so the minimum is set by how close to the "
+             "singularity one looks.")
     if r_target is not None:
         b = int(np.clip(np.digitize(r_target, study["edges"]) - 1, 0, RADIUS_BINS - 1))
         numbers["grid"]["target_distance_m"] = r_target
