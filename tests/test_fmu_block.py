@@ -1,0 +1,406 @@
+"""The Fmu block and the plant FMU: validation, equations, closed-loop runs, errors, cache, CLI."""
+
+import inspect
+import math
+import os
+import shutil
+import zipfile
+from pathlib import Path
+from types import SimpleNamespace
+
+import hrisim.fmus.block  # noqa: F401  (registers the Fmu block type)
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+from hrisim.blocks.robot.model import arm_model
+from hrisim.blocks.robot.params import load_robot
+from hrisim.fmus import cache
+from hrisim.fmus.block import FmuCallError, group_ports
+from hrisim.fmus.cli import fmu as fmu_cli
+from hrisim.fmus.plant import plant_fmu_spec
+
+from hrisim.core.block import ParamError
+from hrisim.core.diagram import load
+from hrisim.core.errors import DiagramError
+from hrisim.core.settings import SolverSettings
+from hrisim.core.simulate import Run
+from hrisim.testing import derivative, evaluate, make_block
+
+pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "gcc")) is None,
+                                reason="a C compiler (gcc) is needed to build FMU binaries")
+
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+JOINT_PD = DIAGRAMS / "joint_pd.yaml"
+ROBOT = load_robot("planar3")
+Q0 = np.radians([-60.0, -30.0, 20.0])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fmu_cache(tmp_path_factory):
+    """A cache of this module's own, so that the tests build their FMUs from scratch."""
+    with pytest.MonkeyPatch.context() as mp:
+        root = tmp_path_factory.mktemp("cache")
+        mp.setenv("HRISIM_CACHE", str(root))
+        yield root / "fmus"
+
+
+@pytest.fixture(scope="module")
+def plant_fmu(fmu_cache):
+    return cache.cached_fmu(plant_fmu_spec(ROBOT, 1.0, Q0, 0.0))
+
+
+def write_diagram(folder: Path, name: str, data: dict) -> Path:
+    path = folder / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def fmu_diagram(folder, fmu_path, **robot):
+    """The arm FMU under joint PD control with gravity compensation (as joint_pd tuned)."""
+    model = str(DIAGRAMS / "robots" / "planar3.yaml")
+    return write_diagram(folder, "fmu_pd.yaml", {
+        "blocks": {
+            "robot": {"type": "Fmu", "path": str(fmu_path), **robot},
+            "gravity": {"type": "GravityCompensation", "model": model},
+            "pd": {"type": "JointPD", "model": model, "Kp": 18, "Kd": 12, "q_des": [0, 0, 0]},
+            "motors": {"type": "Sum", "signs": "++"},
+            "ext": {"type": "Constant", "value": [0, 0, 0]},
+        },
+        "connections": ["robot.q -> pd.q", "robot.qdot -> pd.qdot", "robot.q -> gravity.q",
+                        "pd.tau -> motors.in1", "gravity.tau -> motors.in2",
+                        "motors.out -> robot.tau", "ext.y -> robot.tau_ext"],
+        "solver": {"method": "rk4", "t_end": 0.05, "log_step": 0.01},
+    })
+
+
+def sampled_reference(folder, hold_input=True) -> Path:
+    """joint_pd with the native plant and the Co-Simulation order of exchange at 1 kHz.
+
+    q and qdot go through zero-order holds (the FMU's held outputs y(t_k)); with
+    ``hold_input`` the plant's torque goes through one too (the FMU's input, sampled just
+    before each instant), which is the one step of delay of the co-simulated loop.
+    """
+    data = yaml.safe_load(JOINT_PD.read_text())
+    for block in data["blocks"].values():
+        if "model" in block:
+            block["model"] = str(DIAGRAMS / block["model"])
+    q0 = load(JOINT_PD, "tuned").blocks["robot"].p["q0"].tolist()
+    data["blocks"]["zq"] = {"type": "ZeroOrderHold", "period": "1 ms", "initial": q0}
+    data["blocks"]["zqd"] = {"type": "ZeroOrderHold", "period": "1 ms", "initial": 0.0}
+    data["blocks"]["ztau"] = {"type": "ZeroOrderHold", "period": "1 ms"}
+    measured = {"robot.q": "zq.out", "robot.qdot": "zqd.out"}
+    wires = ["robot.q -> zq.in", "robot.qdot -> zqd.in"]
+    for text in data["connections"]:
+        src, dst = (s.strip() for s in text.split("->"))
+        src = measured.get(src, src)
+        if hold_input and dst == "robot.tau":
+            wires.append(f"{src} -> ztau.in")
+            src = "ztau.out"
+        wires.append(f"{src} -> {dst}")
+    data["connections"] = wires
+    if not hold_input:
+        del data["blocks"]["ztau"]
+    return write_diagram(folder, f"reference_{'held' if hold_input else 'zoh'}.yaml", data)
+
+
+# -- the engine calls that Model Exchange needs ------------------------------------------------
+ENGINE_PASSES_STATES = "set_state_numeric" in inspect.getsource(Run)
+
+
+def _stateful(run):
+    return [n for n in run.sys.opaque if run.sys.blocks[n].d.x0.size]
+
+
+def _inputs(run, name, t, x, z, e):
+    block = run.sys.blocks[name]
+    if not block.d.inputs:
+        return {}
+    u = np.asarray(run.sys.opaque_inputs[name](t, x, z, run.p, e)).reshape(-1)
+    return run.sys.split_inputs(name, u)
+
+
+@pytest.fixture
+def engine_with_opaque_states(monkeypatch):
+    """Run, extended as the Fmu block's Model Exchange expects of the engine.
+
+    ``_opaque_e`` hands every opaque block with continuous states its part of x before
+    computing outputs, then fills its ``__xdot__`` slot from ``derivative_numeric`` with
+    the inputs computed from the finished e; logged rows and sample instants first bring
+    those outputs to the state at hand.
+    """
+    if ENGINE_PASSES_STATES:
+        return
+    opaque_e, y, instant = Run._opaque_e, Run._y, Run._instant
+
+    def _opaque_e(self, t, x, z, e):
+        stateful = _stateful(self)
+        for name in stateful:
+            self.sys.blocks[name].set_state_numeric(t, x[self.sys.x.slots[name].slice])
+        e = opaque_e(self, t, x, z, e)
+        for name in stateful:
+            xdot = self.sys.blocks[name].derivative_numeric(t, _inputs(self, name, t, x, z, e))
+            e[self.sys.e.slots[(name, "__xdot__")].slice] = xdot
+        return e
+
+    def _y(self, t, x, z, e):
+        if _stateful(self):
+            e = self._opaque_e(t, x, z, e.copy())
+        return y(self, t, x, z, e)
+
+    def _instant(self, tick, x, z, e):
+        if _stateful(self):
+            e = self._opaque_e(self.clock.time(tick), x, z, e.copy())
+        return instant(self, tick, x, z, e)
+
+    monkeypatch.setattr(Run, "_opaque_e", _opaque_e)
+    monkeypatch.setattr(Run, "_y", _y)
+    monkeypatch.setattr(Run, "_instant", _instant)
+
+
+# -- the plant FMU -----------------------------------------------------------------------------
+def test_plant_fmu_validates_with_no_problems(plant_fmu):
+    assert validate_fmu(str(plant_fmu)) == []
+    md = read_model_description(plant_fmu)
+    variables = {v.name: v for v in md.modelVariables}
+    assert float(variables["q[1]"].start) == Q0[0]  # full double precision
+    assert [v.name for v in md.modelVariables if v.causality == "parameter"] == \
+        ROBOT.theta_names() + ["friction", "cs_step"]
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == \
+        [f"tau[{i}]" for i in (1, 2, 3)] + [f"tau_ext[{i}]" for i in (1, 2, 3)]
+    assert all(v.variability == "tunable" for v in md.modelVariables
+               if v.causality == "parameter" and v.name != "cs_step")
+
+
+def test_plant_fmu_matches_the_native_model(plant_fmu):
+    block = make_block("Fmu", path=str(plant_fmu), interface="me")
+    native = make_block("PlanarArm", model="planar3", friction=1.0)
+    assert block.d.outputs.keys() == native.d.outputs.keys()
+    assert {k: p.size for k, p in block.d.inputs.items()} == \
+        {k: p.size for k, p in native.d.inputs.items()}
+    assert block.d.feedthrough == native.d.feedthrough
+    assert np.array_equal(block.d.x0, np.concatenate([Q0, np.zeros(3)]))
+    rng = np.random.default_rng(4)
+    block.start(0.0)
+    try:
+        for _ in range(5):
+            x, tau, ext = rng.uniform(-2, 2, 6), rng.uniform(-5, 5, 3), rng.uniform(-1, 1, 3)
+            u = {"tau": tau, "tau_ext": ext}
+            block.set_state_numeric(0.1, x)
+            out = block.output_numeric(0.1, u)
+            expected = evaluate(native, x=x, tau=tau, tau_ext=ext)
+            for port in native.d.outputs:
+                np.testing.assert_allclose(out[port], expected[port], rtol=1e-13,
+                                           atol=1e-13, err_msg=port)
+            np.testing.assert_allclose(block.derivative_numeric(0.1, u),
+                                       derivative(native, x=x, tau=tau, tau_ext=ext),
+                                       rtol=1e-12, atol=1e-12)
+    finally:
+        block.stop()
+
+
+def test_per_joint_friction_and_parameter_names():
+    spec = plant_fmu_spec(load_robot("planar2"), [0.5, 1.0], 0.1, [0.0, 0.2])
+    assert spec.parameter_names[-2:] == ["friction[1]", "friction[2]"]
+    assert spec.x0.tolist() == [0.1, 0.1, 0.0, 0.2]
+    with pytest.raises(ValueError, match="friction"):
+        plant_fmu_spec(ROBOT, -1.0)
+
+
+# -- closed loop: joint_pd, variant tuned ------------------------------------------------------
+def test_cs_plant_matches_native_with_the_same_exchange(tmp_path):
+    """The co-simulated plant against the native one with the same order of exchange."""
+    fmu = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu", "robot.fmu_step": "1 ms"})
+    assert fmu.blocks["robot"].describe() == "robot (PlanarArm, plant FMU cs)"
+    assert fmu.blocks["robot"].sampling.period == 1e-3
+    q_fmu = fmu.simulate(method="rk4", step="1 ms", t_end=10, log=["robot.q"])["robot.q"]
+    tight = SolverSettings(method="cvodes", rtol=1e-10, atol=1e-12, t_end=10, log_step=0.01)
+    reference = load(sampled_reference(tmp_path), "tuned").simulate(settings=tight,
+                                                                    log=["robot.q"])
+    assert reference.time.shape == (1001,)
+    error = np.max(np.abs(reference["robot.q"] - q_fmu))
+    assert error < 1e-6
+    assert np.allclose(q_fmu[0], Q0) and np.max(np.abs(q_fmu[-1])) < 1e-3
+    continuous = load(JOINT_PD, "tuned").simulate(settings=tight, log=["robot.q"])
+    measured_only = load(sampled_reference(tmp_path, hold_input=False), "tuned").simulate(
+        settings=tight, log=["robot.q"])
+    print(f"\nCS plant at 1 ms, joint_pd tuned, 10 s: max |q_fmu - q_ref| = {error:.2e} rad "
+          "(native, q, qdot and tau held at 1 kHz)")
+    print(f"  against the continuous-time run: "
+          f"{np.max(np.abs(continuous['robot.q'] - q_fmu)):.2e} rad")
+    print(f"  against native with only q, qdot held: "
+          f"{np.max(np.abs(measured_only['robot.q'] - q_fmu)):.2e} rad")
+
+
+def test_me_plant_matches_native(engine_with_opaque_states):
+    settings = SolverSettings(method="scipy", scipy_method="DOP853", rtol=1e-10, atol=1e-12,
+                              t_end=3, log_step=0.01)
+    me = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu",
+                                      "robot.fmu_interface": "me"})
+    assert me.blocks["robot"].sampling is None
+    assert me.blocks["robot"].state_names() == load(JOINT_PD).blocks["robot"].state_names()
+    q_me = me.simulate(settings=settings, log=["robot.q", "robot.x"])
+    native = load(JOINT_PD, "tuned").simulate(
+        settings=SolverSettings(**{**vars(settings), "method": "cvodes"}),
+        log=["robot.q", "robot.x"])
+    error = np.max(np.abs(native["robot.q"] - q_me["robot.q"]))
+    print(f"\nME plant, joint_pd tuned, 3 s, rtol 1e-10: max |q_fmu - q_native| = {error:.2e} rad")
+    assert error < 1e-6
+    assert np.max(np.abs(native["robot.x"] - q_me["robot.x"])) < 1e-6
+
+
+@pytest.mark.skipif(ENGINE_PASSES_STATES, reason="the engine integrates opaque states")
+def test_me_without_engine_support_says_so(plant_fmu, tmp_path):
+    d = load(fmu_diagram(tmp_path, plant_fmu, interface="me"))
+    with pytest.raises(ParamError, match="does not pass the states") as info:
+        d.simulate(method="scipy")
+    assert info.value.fix == "use interface: cs"
+
+
+def test_native_implementation_is_unchanged():
+    native = load(JOINT_PD, "tuned").blocks["robot"]
+    assert type(native).__name__ == "PlanarArm" and native.symbolic
+    explicit = load(JOINT_PD, "tuned", set={"robot.implementation": "native"})
+    assert type(explicit.blocks["robot"]).__name__ == "PlanarArm"
+    with pytest.raises(ParamError, match="not available"):
+        make_block("PlanarArm", implementation="pybullet")
+
+
+def test_plant_fmu_is_reused_for_other_initial_states(fmu_cache):
+    first = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu"}).blocks["robot"]
+    other = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu",
+                                         "robot.q0": "[10, 20, 30] deg"}).blocks["robot"]
+    assert first.fmu_path == other.fmu_path and first.fmu_path.parent == fmu_cache
+    with pytest.raises(DiagramError, match=r"robot\.q0: q0 has 2 values"):
+        load(JOINT_PD, "tuned", set={"robot.implementation": "fmu", "robot.q0": [1, 2]})
+
+
+# -- the Fmu block on its own ------------------------------------------------------------------
+def test_cs_order_of_exchange(plant_fmu, tmp_path):
+    """y(t_k) is published at t_k, the input sampled at t_k shows at t_k+1."""
+    block = make_block("Fmu", path=str(plant_fmu), step="10 ms",
+                       start_values={"q": [0.0, 0.0, 0.0], "g": 0.0, "friction": 0.0})
+    assert block.d.feedthrough == {k: () for k in block.d.outputs}
+    assert block.sampling.period == pytest.approx(0.01)
+    push = {"tau": np.array([1.0, 0.0, 0.0]), "tau_ext": np.zeros(3)}
+    block.start(0.0)
+    try:
+        assert np.all(block.output_numeric(0.0, push)["qdot"] == 0.0)
+        block.update_numeric(0.0, push)  # publishes y(0), steps to 0.01 s with the push
+        assert np.all(block.output_numeric(0.0, push)["qdot"] == 0.0)
+        block.update_numeric(0.01, push)  # publishes y(0.01)
+        assert block.output_numeric(0.01, push)["qdot"][0] > 0
+    finally:
+        block.stop()
+
+
+def test_port_grouping():
+    def var(name):
+        return SimpleNamespace(name=name, unit=None)
+
+    names = ["q1", "q2", "q3", "tau[2]", "tau[1]", "y1", "m.k[1]", "w", "a2", "a3"]
+    ports = {p.name: [v.name for v in p.variables] for p in group_ports(map(var, names))}
+    assert ports == {"q": ["q1", "q2", "q3"], "tau": ["tau[1]", "tau[2]"], "y1": ["y1"],
+                     "m_k": ["m.k[1]"], "w": ["w"], "a2": ["a2"], "a3": ["a3"]}
+
+
+def test_errors_name_the_parameter(plant_fmu, tmp_path):
+    def problem(**robot):
+        with pytest.raises(DiagramError) as info:
+            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot))
+        return str(info.value)
+
+    text = tmp_path / "notes.fmu"
+    text.write_text("not a zip")
+    assert "robot.path" in problem(path=text) and "not an FMU" in problem(path=text)
+    bare = tmp_path / "bare.fmu"
+    with zipfile.ZipFile(plant_fmu) as src, zipfile.ZipFile(bare, "w") as dst:
+        for name in src.namelist():
+            if not name.startswith("binaries/"):
+                dst.writestr(name, src.read(name))
+    message = problem(path=bare)
+    assert "no binary for this platform (linux64)" in message and "fmpy compile" in message
+    message = problem(start_values={"frictoin": 0.5})
+    assert "robot.start_values" in message and "did you mean 'friction'?" in message
+    assert "computed by the FMU" in problem(start_values={"x[1]": 0.5})
+    assert "3 elements but 2 start values" in problem(start_values={"q": [1, 2]})
+    assert "robot.step: the communication step must be positive" in problem(step=0)
+
+
+def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}))
+    with pytest.raises(FmuCallError) as info:
+        d.simulate()
+    message = str(info.value)
+    assert "fmi2SetReal failed with status 3 (error)" in message
+    assert "cs_step must be positive, got -1" in message
+    assert info.value.param == "start_values"
+
+
+def test_start_values_change_the_run(plant_fmu, tmp_path):
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}))
+    result = d.simulate(t_end=0.05)
+    assert result["robot.q"][0].tolist() == [math.radians(10), 0.0, 0.0]
+    assert np.all(result["robot.q"][1:, 0] < math.radians(10))  # PD pulls it towards 0
+
+
+# -- command line and cache -------------------------------------------------------------------
+def test_fmu_check_and_export_commands(plant_fmu, tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "arm.fmu"
+    result = runner.invoke(fmu_cli, ["export", "planar3", "-o", str(out), "--q0",
+                                     "[-60, -30, 20] deg", "--friction", "1"])
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes() == plant_fmu.read_bytes()
+    result = runner.invoke(fmu_cli, ["check", str(out)])
+    assert result.exit_code == 0
+    for expected in ("FMI 2.0", "Co-Simulation: planar3_plant", "Model Exchange: planar3_plant",
+                     "states: q (3), qdot (3)", "direct feedthrough: none", "problems: 0"):
+        assert expected in result.output
+    bad = tmp_path / "bad.fmu"
+    bad.write_text("hello")
+    result = runner.invoke(fmu_cli, ["check", str(bad)])
+    assert result.exit_code == 2 and "not an FMU: not a zip archive" in result.output
+    result = runner.invoke(fmu_cli, ["export", "planar1", "-o", str(bad)])
+    assert result.exit_code == 2 and "at least 2 links" in result.output
+
+
+def test_cache_is_deterministic(tmp_path, monkeypatch):
+    spec = plant_fmu_spec(ROBOT, 0.5, Q0, 0.0)
+    first = cache.cached_fmu(spec, tmp_path)
+    stamp = first.stat().st_mtime_ns
+
+    def no_rebuild(*args, **kwargs):
+        raise AssertionError("the cached FMU was rebuilt")
+
+    monkeypatch.setattr(cache, "export_fmu", no_rebuild)
+    again = cache.cached_fmu(plant_fmu_spec(ROBOT, 0.5, Q0, 0.0), tmp_path)
+    assert again == first and again.stat().st_mtime_ns == stamp
+    assert first.name.startswith("planar3_plant-")
+    assert cache.cache_path(plant_fmu_spec(ROBOT, 0.6, Q0, 0.0), tmp_path) != first
+    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name]
+    monkeypatch.setenv("HRISIM_CACHE", str(tmp_path / "root"))
+    assert cache.default_cache_dir() == tmp_path / "root" / "fmus"
+    monkeypatch.delenv("HRISIM_CACHE")
+    assert cache.default_cache_dir() == Path.home() / ".cache" / "hrisim" / "fmus"
+
+
+def test_model_tunables_reach_the_fmu(plant_fmu):
+    """A heavier first link through start_values matches the native model with that link."""
+    heavy_params = ROBOT.vector().copy()
+    heavy_params[3] = 9.0  # m1
+    block = make_block("Fmu", path=str(plant_fmu), interface="me", start_values={"m1": 9.0})
+    block.start(0.0)
+    try:
+        x = np.concatenate([Q0, np.zeros(3)])
+        block.set_state_numeric(0.0, x)
+        qddot = block.derivative_numeric(0.0, {"tau": np.zeros(3), "tau_ext": np.zeros(3)})[3:]
+    finally:
+        block.stop()
+    fd = arm_model(ROBOT).function("fd")
+    expected = np.asarray(fd(Q0, np.zeros(3), np.zeros(3), heavy_params)).reshape(-1)
+    np.testing.assert_allclose(qddot, expected, rtol=1e-12)
+    default = arm_model(ROBOT).eval("fd", Q0, np.zeros(3), np.zeros(3))
+    assert not math.isclose(qddot[0], default[0])
