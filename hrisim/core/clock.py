@@ -10,7 +10,7 @@ import numpy as np
 
 def as_fraction(seconds: float) -> Fraction:
     """A period in seconds as an exact fraction (1e-3 -> 1/1000)."""
-    return Fraction(seconds).limit_denominator(10**9)
+    return Fraction(repr(float(seconds))).limit_denominator(10**9)
 
 
 def _gcd(a: Fraction, b: Fraction) -> Fraction:

@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import DiagramError, Problem, did_you_mean
 from .graph import Graph, check
-from .loader import Loaded, parse_override, read_diagram
+from .loader import Loaded, inner_output, parse_override, read_diagram
 from .settings import SolverSettings
 from .simulate import Event, Run
 from .system import System
@@ -49,22 +49,28 @@ class Diagram:
         self.overrides = dict(overrides or {})
         loaded = read_diagram(self.path, variant, self.overrides)
         graph, problems = check(loaded)
-        if problems:
-            raise DiagramError(problems)
         self.loaded, self.graph = loaded, graph
         self.blocks = loaded.blocks
         data = loaded.data
+        try:
+            self.settings = SolverSettings.from_mapping(
+                loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None))
+        except DiagramError as exc:
+            problems += exc.problems
+        try:
+            self.log = self._signals(data.get("log"), "log") if data.get("log") else \
+                [f"{b}.{p}" for b, block in self.blocks.items() for p in block.d.outputs]
+        except DiagramError as exc:
+            problems += exc.problems
+        if problems:
+            raise DiagramError(problems)
         self.description = str(data.get("description", "")).strip()
-        self.variants = list((data.get("variants") or {}).keys())
-        self.settings = SolverSettings.from_mapping(
-            loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None))
+        self.variants = [str(k) for k in (data.get("variants") or {})]
         key = structure_key(loaded, graph)
         if key not in _CACHE:
             _CACHE[key] = System(graph, set(), loaded.places)
         self.system = _CACHE[key]
         self.disabled = set(loaded.disabled)
-        self.log = self._signals(data.get("log"), "log") if data.get("log") else \
-            [f"{b}.{p}" for b, p in self.system.y.slots]
         self.plots = list(data.get("plots") or [])
         self.events = list(data.get("events") or [])
 
@@ -73,17 +79,20 @@ class Diagram:
         """``block.port`` (or an exported subsystem port) as the (block, port) it names."""
         end = parse_signal(text)
         key = f"{end.block}.{end.port}"
-        if key in self.loaded.exports_out:
-            inner = self.loaded.exports_out[key]
-            return inner.block, inner.port
-        if (end.block, end.port) not in self.system.y.slots:
-            names = [f"{b}.{p}" for b, p in self.system.y.slots]
+        end = inner_output(self.loaded, end)
+        block = self.blocks.get(end.block)
+        if block is None or end.port not in block.d.outputs:
+            names = [f"{b}.{p}" for b, blk in self.blocks.items() for p in blk.d.outputs]
             raise KeyError(f"no signal '{key}'; {did_you_mean(key, names)}")
         return end.block, end.port
 
     def _signals(self, names, section: str) -> list[str]:
         problems, out = [], []
         for i, text in enumerate(names):
+            owner = str(text).split("[")[0].rsplit(".", 1)[0]
+            if owner in self.loaded.places and owner not in self.blocks and \
+                    owner not in self.loaded.subsystems:
+                continue  # a block that failed to build: already reported
             try:
                 block, port = self.resolve_signal(str(text))
                 out.append(f"{block}.{port}")
@@ -130,14 +139,14 @@ class Diagram:
             raise ValueError("an event needs exactly one of rising, falling, crossing")
         direction = {"rising": 1, "falling": -1, "crossing": 0}[kinds[0]]
         action = spec.get("action", "stop")
-        sets = {}
+        sets = []
         if isinstance(action, dict):
             for key, value in (action.get("set") or {}).items():
                 name, _, param = key.rpartition(".")
                 sl = self.system.p.slots.get((name, param))
                 if sl is None:
                     raise KeyError(f"'{key}' is not a tunable parameter")
-                sets[sl.slice] = np.asarray(parse(value), dtype=float).reshape(-1)
+                sets.append((sl.slice, np.asarray(parse(value), dtype=float).reshape(-1)))
         elif action != "stop":
             raise ValueError(f"unknown event action '{action}'")
         return Event(spec.get("name", spec["signal"]), index, float(parse(spec[kinds[0]])),

@@ -37,7 +37,7 @@ class SimulationError(RuntimeError):
 
 def did_you_mean(name: str, options) -> str:
     """A 'did you mean ...?' hint, or a list of the valid options when nothing is close."""
-    options = sorted(options)
+    options = sorted(str(o) for o in options)
     close = difflib.get_close_matches(str(name), options, n=1, cutoff=0.6)
     if close:
         return f"did you mean '{close[0]}'?"

@@ -36,11 +36,19 @@ def check(loaded: Loaded) -> tuple[Graph, list[Problem]]:
     blocks = loaded.blocks
     graph = Graph(blocks)
     wires = []
+    rejected: set[tuple[str, str]] = set()  # inputs whose wire was refused: no follow-up
     for wire in loaded.wires:
         ok = True
         for end, kind in ((wire.src, "outputs"), (wire.dst, "inputs")):
             if end.block not in blocks:
-                if end.block not in loaded.places:  # not a block that failed to load
+                if end.block in loaded.subsystems:
+                    exported = loaded.exports_out if kind == "outputs" else loaded.exports_in
+                    ports = [k[len(end.block) + 1:] for k in exported
+                             if k.startswith(end.block + ".")]
+                    problems.append(Problem(wire.file, wire.line, str(end),
+                                            f"Subsystem '{end.block}' exports no {kind[:-1]} "
+                                            f"'{end.port}'", did_you_mean(end.port, ports)))
+                elif end.block not in loaded.places:  # not a block that failed to build
                     problems.append(Problem(wire.file, wire.line, str(end),
                                             f"no block named '{end.block}'",
                                             did_you_mean(end.block, blocks)))
@@ -59,19 +67,24 @@ def check(loaded: Loaded) -> tuple[Graph, list[Problem]]:
                 ok = False
         if ok:
             wires.append(wire)
+        else:
+            rejected.add((wire.dst.block, wire.dst.port))
     for name in loaded.disabled:
         if name not in blocks:
             problems.append(Problem(str(loaded.path), None, f"disable {name}",
                                     f"no block named '{name}'", did_you_mean(name, blocks)))
-    _size(loaded, wires, problems)
-    _drive(loaded, wires, graph, problems)
+    if not _size(loaded, wires, problems):
+        return graph, problems  # an algebraic loop: sizes and drivers would only repeat it
+    _drive(loaded, wires, graph, problems, rejected)
     if not problems:
         _schedule(loaded, graph, problems)
     return graph, problems
 
 
-def _size(loaded: Loaded, wires, problems) -> None:
-    """Propagate port sizes from outputs to the inputs they drive until nothing changes."""
+def _size(loaded: Loaded, wires, problems) -> bool:
+    """Propagate port sizes from outputs to the inputs they drive until nothing changes.
+
+    Returns False when sizing stalls on an algebraic loop (reported as such)."""
     blocks = loaded.blocks
     incoming: dict[str, list] = {name: [] for name in blocks}
     for wire in wires:
@@ -116,6 +129,13 @@ def _size(loaded: Loaded, wires, problems) -> None:
             pending.remove(name)
             progressed = True
         if not progressed:
+            deps: dict = {}
+            for w in wires:
+                for out in blocks[w.dst.block].d.outputs:
+                    if w.dst.port in blocks[w.dst.block].feeds(out):
+                        deps.setdefault((w.dst.block, out), set()).add((w.src.block, w.src.port))
+            if _find_cycles(deps, loaded, problems) is None:
+                return False
             for name in pending:
                 file, line = loaded.places[name]
                 problems.append(Problem(file, line, name, "cannot tell the size of its inputs",
@@ -123,6 +143,7 @@ def _size(loaded: Loaded, wires, problems) -> None:
                                         "the right length) somewhere on the loop"))
             break
     problems.extend(failed.values())
+    return True
 
 
 def _valid_index(end, blocks) -> bool:
@@ -133,7 +154,7 @@ def _valid_index(end, blocks) -> bool:
         return False
 
 
-def _drive(loaded: Loaded, wires, graph: Graph, problems) -> None:
+def _drive(loaded: Loaded, wires, graph: Graph, problems, rejected: set) -> None:
     """Record who drives each input element; flag double drives, gaps and size mismatches."""
     blocks = loaded.blocks
     for name, block in blocks.items():
@@ -152,12 +173,14 @@ def _drive(loaded: Loaded, wires, graph: Graph, problems) -> None:
         except ValueError as exc:
             problems.append(Problem(wire.file, wire.line, f"{src} -> {dst}", str(exc),
                                     "use indices from 0 to size-1"))
+            rejected.add((dst.block, dst.port))
             continue
         if len(src_idx) != len(dst_idx):
             problems.append(Problem(
                 wire.file, wire.line, f"{src} -> {dst}",
                 f"size mismatch: {src} has {len(src_idx)} elements, {dst} takes {len(dst_idx)}",
                 "select matching elements, e.g. source.port[0:2], or resize a block"))
+            rejected.add((dst.block, dst.port))
             continue
         slots = graph.drivers[(dst.block, dst.port)]
         for s, d in zip(src_idx, dst_idx):
@@ -175,7 +198,7 @@ def _drive(loaded: Loaded, wires, graph: Graph, problems) -> None:
         default = blocks[name].d.inputs[port].default
         if all(s is None for s in slots) and default is not None:
             graph.defaulted.append((name, port))
-        elif any(s is None for s in slots):
+        elif any(s is None for s in slots) and (name, port) not in rejected:
             missing = [i for i, s in enumerate(slots) if s is None]
             file, line = loaded.places[name]
             problems.append(Problem(file, line, f"{name}.{port}",
@@ -196,6 +219,17 @@ def _schedule(loaded: Loaded, graph: Graph, problems) -> None:
                     if slot is not None:
                         needed.add((slot[0], slot[1]))
             deps[(name, out)] = needed
+    order = _find_cycles(deps, loaded, problems)
+    if order is not None and not problems:
+        graph.order = order
+
+
+def _find_cycles(deps: dict, loaded: Loaded, problems) -> list | None:
+    """Topological order of the output ports in ``deps``; on an algebraic loop, a problem
+    naming every block on it is added and None is returned."""
+    for node in list(deps):
+        for child in deps[node]:
+            deps.setdefault(child, set())
     state: dict[tuple[str, str], int] = {}
     order: list[tuple[str, str]] = []
     for node in deps:
@@ -223,9 +257,9 @@ def _schedule(loaded: Loaded, graph: Graph, problems) -> None:
                     f"them (blocks: {', '.join(dict.fromkeys(b for b, _ in cycle))})",
                     "break the loop with a block without direct feedthrough "
                     "(Integrator, UnitDelay, ZeroOrderHold) or remove a connection"))
-                return
+                return None
             if not state.get(child):
                 state[child] = 1
                 path.append(child)
                 stack.append((child, iter(sorted(deps[child]))))
-    graph.order = order
+    return order

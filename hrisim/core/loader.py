@@ -54,6 +54,7 @@ class Loaded:
     wires: list[Wire] = field(default_factory=list)
     exports_in: dict[str, list[Endpoint]] = field(default_factory=dict)
     exports_out: dict[str, Endpoint] = field(default_factory=dict)
+    subsystems: set[str] = field(default_factory=set)
     disabled: set[str] = field(default_factory=set)
     solver: dict = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
@@ -156,6 +157,11 @@ class _Reader:
                 for param, value in (params or {}).items():
                     put(f"{block}.{param}", value, (str(include_path), line_of(params, param)))
         variants = data.get("variants") or {}
+        for key in variants:
+            if not isinstance(key, str):
+                self.problem(file, line_of(variants, key), f"variants.{key}",
+                             f"the variant name {key!r} is read by YAML as a {type(key).__name__}",
+                             "quote the name, e.g. 'off':")
         if variant is not None and not overrides.get("__variant_done__"):
             if variant not in variants:
                 self.problem(COMMAND_LINE, None, f"--variant {variant}",
@@ -192,7 +198,9 @@ class _Reader:
             if not key.startswith("__"):
                 values[key] = value
                 lines[key] = settings["__lines__"][key]
+        self.out.places[full] = (file, line)  # also for a block that fails to build
         if spec["type"] == "Subsystem":
+            self.out.subsystems.add(full)
             self._subsystem(path, full, values, lines, line)
             return
         try:
@@ -212,7 +220,6 @@ class _Reader:
             self.problem(file, line, f"{full}.{exc.port}", str(exc), exc.fix)
             return
         self.out.blocks[full] = block
-        self.out.places[full] = (file, line)
 
     def _subsystem(self, path: Path, full: str, values: dict, lines: dict, line):
         file = str(path)
@@ -230,15 +237,7 @@ class _Reader:
                          "set inner parameters as inner_block.param: value")
             return
         inner_overrides["__variant_done__"] = True
-        outer_in, outer_out = self.out.exports_in, self.out.exports_out
-        self.out.exports_in, self.out.exports_out = {}, {}
         self.read(path.parent / target, full + ".", inner_overrides, None, (file, line))
-        for name, ends in self.out.exports_in.items():
-            outer_in[f"{full}.{name}"] = ends
-        for name, end in self.out.exports_out.items():
-            outer_out[f"{full}.{name}"] = end
-        self.out.exports_in, self.out.exports_out = outer_in, outer_out
-        self.out.places[full] = (file, line)
 
     # -- connections and exported ports ---------------------------------------------------
     def _connections(self, path: Path, prefix: str, data: dict):
@@ -273,10 +272,10 @@ class _Reader:
             for text in targets:
                 block, _, port = str(text).partition(".")
                 ends.append(Endpoint(prefix + block, port))
-            self.out.exports_in[name] = ends
+            self.out.exports_in[prefix + name] = ends
         for name, text in (ports.get("outputs") or {}).items():
             block, _, port = str(text).partition(".")
-            self.out.exports_out[name] = Endpoint(prefix + block, port)
+            self.out.exports_out[prefix + name] = Endpoint(prefix + block, port)
 
 
 def read_diagram(path: str | Path, variant: str | None = None,
@@ -289,20 +288,28 @@ def read_diagram(path: str | Path, variant: str | None = None,
     return out
 
 
+def inner_output(out: Loaded, end: Endpoint) -> Endpoint:
+    """Follow exported outputs of (nested) subsystems down to a block's port."""
+    for _ in range(100):
+        inner = out.exports_out.get(f"{end.block}.{end.port}")
+        if inner is None:
+            return end
+        end = Endpoint(inner.block, inner.port, end.index)
+    return end
+
+
+def _inner_inputs(out: Loaded, end: Endpoint, depth: int = 0) -> list[Endpoint]:
+    ends = out.exports_in.get(f"{end.block}.{end.port}")
+    if ends is None or depth > 100:
+        return [end]
+    return [e for inner in ends
+            for e in _inner_inputs(out, Endpoint(inner.block, inner.port, end.index), depth + 1)]
+
+
 def _resolve_exports(out: Loaded) -> None:
     """Rewrite wires that end at a subsystem's exported port to the inner block's port."""
-    resolved = []
-    for wire in out.wires:
-        src, dsts = wire.src, [wire.dst]
-        key = f"{src.block}.{src.port}"
-        if key in out.exports_out:
-            inner = out.exports_out[key]
-            src = Endpoint(inner.block, inner.port, src.index)
-        key = f"{wire.dst.block}.{wire.dst.port}"
-        if key in out.exports_in:
-            dsts = [Endpoint(e.block, e.port, wire.dst.index) for e in out.exports_in[key]]
-        resolved.extend(Wire(src, dst, wire.file, wire.line) for dst in dsts)
-    out.wires = resolved
+    out.wires = [Wire(inner_output(out, wire.src), dst, wire.file, wire.line)
+                 for wire in out.wires for dst in _inner_inputs(out, wire.dst)]
 
 
 def raise_problems(problems: list[Problem]) -> None:

@@ -31,7 +31,7 @@ class Event:
     level: float
     direction: int  # +1 rising, -1 falling, 0 either
     stop: bool
-    sets: dict = field(default_factory=dict)  # p-vector slice -> value
+    sets: list = field(default_factory=list)  # (p-vector slice, value) pairs
 
 
 @dataclass
@@ -77,11 +77,12 @@ class Run:
         events = sorted({t for n, b in sys_.blocks.items() if n not in sys_.disabled
                          for t in b.time_events() if 0 < t < s.t_end})
         times += events
-        if s.method in ("rk4", "euler", "casadi-rk4") or self.method == "casadi-rk4":
+        if self.method in ("rk4", "euler", "casadi-rk4") or not sys_.x.size:
             times.append(s.step)
         self.clock = Clock(times)
         self.end_tick = self.clock.ticks(s.t_end)
-        self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
+        self.log_ticks = np.union1d(self.clock.hits(s.log_step, 0.0, self.end_tick),
+                                    [self.end_tick])
         self.hit_ticks = {n: self.clock.hits(sm.period, sm.offset, self.end_tick)
                           for n, sm in self.sampled.items()}
         boundaries = {0, self.end_tick, *(self.clock.ticks(t) for t in events)}
@@ -128,7 +129,7 @@ class Run:
         due = [n for n, ticks in self.hit_ticks.items()
                if ticks.size and ticks[min(np.searchsorted(ticks, tick), ticks.size - 1)] == tick]
         if not due:
-            return z, e
+            return z, (self._opaque_e(t, x, z, e.copy()) if self.sys.opaque else e)
         znext = np.asarray(self.f_znext(t, x, z, self.p, e)).reshape(-1) if z.size else z
         z = z.copy()
         for name in due:
@@ -152,10 +153,19 @@ class Run:
             method = self.method
             runner = {"scipy": self._run_scipy, "rk4": self._run_fixed, "euler": self._run_fixed,
                       "casadi-rk4": self._run_casadi_rk4, "cvodes": self._run_cvodes}[method]
-            if self.events and method not in ("scipy", "rk4", "euler"):
+            compiled = method in ("cvodes", "casadi-rk4")
+            if self.events and compiled:
                 raise DiagramError([Problem("<solver>", None, "solver.method",
                                             f"{method} cannot locate state events",
                                             "use method scipy, rk4 or euler")])
+            if sys_.opaque and compiled:
+                raise DiagramError([Problem(
+                    "<solver>", None, "solver.method",
+                    f"{method} runs the whole diagram inside CasADi, but "
+                    f"{', '.join(sys_.opaque)} is evaluated in Python",
+                    "use method scipy, rk4 or euler (auto picks scipy)")])
+            if not sys_.x.size:
+                runner = self._run_fixed  # nothing to integrate: step through the instants
             return runner()
         finally:
             for name in sys_.opaque:
@@ -172,14 +182,36 @@ class Run:
         return np.asarray(self.f_y(t, x, z, self.p, e)).reshape(-1)
 
     def _check(self, t: float, x, z, e) -> None:
-        if np.all(np.isfinite(x)):
-            return
-        y = self._y(t, x, z, e)
-        for name, port in self.sys.graph.order:
-            if not np.all(np.isfinite(self.sys.signal(y, name, port))):
-                raise SimulationError(f"at t = {t:.6g} s the output {name}.{port} of "
-                                      f"{self.sys.blocks[name].type_name} '{name}' is not finite")
-        raise SimulationError(f"at t = {t:.6g} s the state became NaN/Inf")
+        """Stop the run when the state is no longer finite, naming the block at fault."""
+        if not np.all(np.isfinite(x)):
+            raise SimulationError(self._culprit(t, x, z, e))
+
+    def _culprit(self, t: float, x, z, e, y=None) -> str:
+        """Which block went bad at ``t``: the first non-finite output in execution order,
+        else the first non-finite state derivative, else the fastest-growing state."""
+        sys_ = self.sys
+        with np.errstate(all="ignore"):
+            y = self._y(t, x, z, e) if y is None else y
+            for name, port in sys_.graph.order:
+                if not np.all(np.isfinite(sys_.signal(y, name, port))):
+                    return (f"at t = {t:.6g} s the output {name}.{port} of "
+                            f"{sys_.blocks[name].type_name} '{name}' is not finite")
+            xdot = np.asarray(self.f_xdot(t, np.nan_to_num(x), z, self.p, e)).reshape(-1)
+        rates = {name: float(np.max(np.abs(xdot[slot.slice]), initial=0.0))
+                 for name, slot in sys_.x.slots.items()}
+        for name, rate in rates.items():
+            if not np.isfinite(rate):
+                return (f"at t = {t:.6g} s the state derivative of "
+                        f"{sys_.blocks[name].type_name} '{name}' is not finite")
+        if rates:
+            name = max(rates, key=rates.get)
+            ports = {port: float(np.max(np.abs(sys_.signal(y, name, port)), initial=0.0))
+                     for port in sys_.blocks[name].d.outputs}
+            shown = f"; its output {name}.{max(ports, key=ports.get)} reaches " \
+                f"{max(ports.values()):.3g}" if ports else ""
+            return (f"at t = {t:.6g} s the state of {sys_.blocks[name].type_name} '{name}' "
+                    f"diverges (|dx/dt| = {rates[name]:.3g}{shown})")
+        return f"at t = {t:.6g} s the state became NaN/Inf"
 
     def _bar(self, total: int):
         from tqdm import tqdm
@@ -188,17 +220,23 @@ class Run:
                     desc="simulating")
 
     def _trace(self, samples: list, method: str, x, z) -> Trace:
-        """Evaluate every logged output at the recorded (t, x, z, e) samples in one call."""
+        """Evaluate every logged output at the recorded (t, x, z, e, p) samples in one call."""
         n = len(samples)
-        t, xs, zs, es = (np.column_stack([s[i] for s in samples]) if n else None
-                         for i in range(4))
-        y = np.asarray(self.f_y.map(n)(t, xs, zs, self.p, es)).T if n else np.zeros((0, 0))
+        t, xs, zs, es, ps = (np.column_stack([s[i] for s in samples]) if n else None
+                             for i in range(5))
+        y = np.asarray(self.f_y.map(n)(t, xs, zs, ps, es)).T if n else np.zeros((0, 0))
+        if not np.all(np.isfinite(y)):
+            k = int(np.argmax(~np.all(np.isfinite(y), axis=1)))
+            self.p = ps[:, k]
+            raise SimulationError(self._culprit(float(t[0, k]), xs[:, k], zs[:, k], es[:, k],
+                                                y[k]))
         return Trace(t.reshape(-1), y.reshape(n, -1), self.fired, method, x, z)
 
-    @staticmethod
-    def _sample(t, x, z, e) -> tuple:
-        return (np.atleast_1d(float(t)), np.asarray(x, dtype=float).reshape(-1),
-                np.asarray(z, dtype=float).reshape(-1), np.asarray(e, dtype=float).reshape(-1))
+    def _sample(self, t, x, z, e) -> tuple:
+        """A copy of everything the outputs at ``t`` depend on (events may change p)."""
+        return (np.atleast_1d(float(t)), np.array(x, dtype=float).reshape(-1),
+                np.array(z, dtype=float).reshape(-1), np.array(e, dtype=float).reshape(-1),
+                self.p.copy())
 
     # -- variable step with scipy --------------------------------------------------------------
     def _run_scipy(self) -> Trace:
@@ -231,17 +269,26 @@ class Run:
         return self._trace(samples, "scipy", x, z)
 
     def _scipy_segment(self, solve_ivp, t0, t1, x, z, e, t_eval, samples):
+        first_bad = []
+
         def rhs(t, xv):
             ev = self._opaque_e(t, xv, z, e.copy()) if self.sys.opaque else e
-            return np.asarray(self.f_xdot(t, xv, z, self.p, ev)).reshape(-1)
+            xdot = np.asarray(self.f_xdot(t, xv, z, self.p, ev)).reshape(-1)
+            if not np.all(np.isfinite(xdot)) and (not first_bad or t < first_bad[0][0]):
+                first_bad[:] = [(t, np.array(xv), ev)]
+            return xdot
 
         funcs = [self._event_function(ev, z, e) for ev in self.events]
         while True:
             sol = solve_ivp(rhs, (t0, t1), x, method=self.s.scipy_method, rtol=self.s.rtol,
                             atol=self.s.atol, dense_output=True, events=funcs or None)
             if sol.status == -1:
-                raise SimulationError(f"at t = {sol.t[-1]:.6g} s the integrator failed: "
-                                      f"{sol.message}")
+                t_bad, x_bad = sol.t[-1], sol.y[:, -1]
+                ev = self._opaque_e(t_bad, x_bad, z, e.copy()) if self.sys.opaque else e
+                if first_bad:  # the earliest evaluation that produced NaN/Inf
+                    t_bad, x_bad, ev = first_bad[0]
+                raise SimulationError(f"{self._culprit(t_bad, x_bad, z, ev)}; the integrator "
+                                      f"stopped: {sol.message}")
             t_end = sol.t[-1]
             inside = t_eval[t_eval < t_end]
             if inside.size:
@@ -260,7 +307,7 @@ class Run:
             self.fired.append((event.name, float(t_end)))
             if event.stop:
                 return x, float(t_end), True
-            for sl, value in event.sets.items():
+            for sl, value in event.sets:
                 self.p[sl] = value
             t0 = t_end
             funcs = [f for i, f in enumerate(funcs) if i != k]
@@ -316,6 +363,8 @@ class Run:
                         if stop:
                             samples.append(self._sample(t_hit, x_hit, z, e))
                             return self._trace(samples, self.method, x_hit, z)
+                        rest = t_prev + h - t_hit  # finish the step with the new parameters
+                        x = np.asarray(step(t_hit, x_hit, z, self.p, e, rest)).reshape(-1)
                 self._check(self.clock.time(tick + 1), x, z, e)
                 if tick + 1 in hits:
                     z, e = self._instant(tick + 1, x, z, e)
@@ -346,7 +395,7 @@ class Run:
             self.fired.append((event.name, t0 + hi))
             del self.events[k]
             if not event.stop:
-                for sl, value in event.sets.items():
+                for sl, value in event.sets:
                     self.p[sl] = value
             return t0 + hi, x_hit, event.stop
         return None
@@ -436,7 +485,10 @@ class Run:
             try:
                 out = cache[grid](x0=x, p=np.concatenate([[t_a, t_b - t_a], z, self.p, e]))
             except RuntimeError as exc:
-                self._check(t_a, x * np.nan, z, e)
+                # Locate the failure: scipy integrates the same segment and names the block.
+                from scipy.integrate import solve_ivp
+
+                self._scipy_segment(solve_ivp, t_a, t_b, x, z, e, np.zeros(0), [])
                 raise SimulationError(f"between t = {t_a:.6g} s and {t_b:.6g} s CVODES "
                                       f"failed: {exc}") from exc
             path = np.asarray(out["xf"]).reshape(sys_.x.size, -1)
