@@ -143,5 +143,15 @@ def reproduce_command(out_dir):
                f"{Path(out_dir) / 'index.html'}")
 
 
+def _add_subcommands() -> None:
+    from .analysis.cli import analyze, design_damping
+    from .fmus.cli import fmu
+
+    for command in (analyze, design_damping, fmu):
+        main.add_command(command)
+
+
+_add_subcommands()
+
 if __name__ == "__main__":
     main()
