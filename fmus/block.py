@@ -26,8 +26,6 @@ from hrisim.core.errors import did_you_mean
 from hrisim.core.registry import register
 from hrisim.core.units import UnitError, parse
 
-from .inspect import FmuError, check_fmu
-
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _FMI_WARNING = 1
 _LOG_LINES = 20
@@ -225,6 +223,8 @@ class Fmu(OpaqueBlock):
                  "step": "step", **(param_names or {})}
         self._param_names = names
         self.fmu_path = pathlib.Path(path)
+        from .inspect import FmuError, check_fmu  # reads fmpy only when an FMU is used
+
         try:
             md = check_fmu(self.fmu_path)
         except FmuError as exc:

@@ -128,12 +128,14 @@ def engine_with_opaque_states(monkeypatch):
 
     ``_opaque_e`` hands every opaque block with continuous states its part of x before
     computing outputs, then fills its ``__xdot__`` slot from ``derivative_numeric`` with
-    the inputs computed from the finished e; logged rows and sample instants first bring
-    those outputs to the state at hand.
+    the inputs computed from the finished e; output rows and sample instants first bring
+    those outputs to the state at hand; and the fixed-step methods evaluate them at every
+    stage rather than holding them over the step.
     """
     if ENGINE_PASSES_STATES:
         return
     opaque_e, y, instant = Run._opaque_e, Run._y, Run._instant
+    step_function = Run._step_function
 
     def _opaque_e(self, t, x, z, e):
         stateful = _stateful(self)
@@ -155,7 +157,29 @@ def engine_with_opaque_states(monkeypatch):
             e = self._opaque_e(self.clock.time(tick), x, z, e.copy())
         return instant(self, tick, x, z, e)
 
+    def _step_function(self, euler):
+        compiled = step_function(self, euler)
+        if not _stateful(self):
+            return compiled
+
+        def step(t, x, z, p, e, h):
+            def f(ts, xs):
+                ev = self._opaque_e(ts, xs, z, np.array(e, dtype=float))
+                return np.asarray(self.f_xdot(ts, xs, z, p, ev)).reshape(-1)
+
+            x = np.asarray(x, dtype=float).reshape(-1)
+            if euler:
+                return x + h * f(t, x)
+            k1 = f(t, x)
+            k2 = f(t + h / 2, x + h / 2 * k1)
+            k3 = f(t + h / 2, x + h / 2 * k2)
+            k4 = f(t + h * (1 - 1e-9), x + h * k3)  # as the compiled step
+            return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+        return step
+
     monkeypatch.setattr(Run, "_opaque_e", _opaque_e)
+    monkeypatch.setattr(Run, "_step_function", _step_function)
     monkeypatch.setattr(Run, "_y", _y)
     monkeypatch.setattr(Run, "_instant", _instant)
 
@@ -249,6 +273,15 @@ def test_me_plant_matches_native(engine_with_opaque_states):
     print(f"\nME plant, joint_pd tuned, 3 s, rtol 1e-10: max |q_fmu - q_native| = {error:.2e} rad")
     assert error < 1e-6
     assert np.max(np.abs(native["robot.x"] - q_me["robot.x"])) < 1e-6
+
+
+def test_me_plant_with_fixed_step_rk4_matches_native_rk4(engine_with_opaque_states):
+    me = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu",
+                                      "robot.fmu_interface": "me"})
+    q_me = me.simulate(method="rk4", step="1 ms", t_end=1, log=["robot.q"])["robot.q"]
+    q_native = load(JOINT_PD, "tuned").simulate(method="rk4", step="1 ms", t_end=1,
+                                                log=["robot.q"])["robot.q"]
+    assert np.max(np.abs(q_me - q_native)) < 1e-12
 
 
 @pytest.mark.skipif(ENGINE_PASSES_STATES, reason="the engine integrates opaque states")
