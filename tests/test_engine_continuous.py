@@ -120,10 +120,6 @@ def test_step_on_a_log_instant_is_right_continuous(lag):
     _check_lag(res, t_step=0.5)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "when t_end is not on the log grid the final instant is not logged (t_end = 0.5005 s, "
-    "log every 1 ms: the last sample is at 0.5 s): simulate.py Run._setup_clock takes the "
-    "log ticks from clock.hits(log_step, 0, end_tick) only; end_tick should be added"))
 @pytest.mark.parametrize("method", ["scipy", "rk4"])
 def test_the_final_instant_is_logged(lag, method):
     res = lag.simulate(t_end=0.5005, method=method)

@@ -112,7 +112,7 @@ def test_sampled_feedback_loop(method):
                                np.where(k >= 1, (1 - 0.05) ** (k - 1), 3.0), atol=1e-9)
 
 
-@pytest.mark.parametrize("method", ["scipy", "rk4", "casadi-rk4", "euler", "auto"])
+@pytest.mark.parametrize("method", ["scipy", "cvodes", "rk4", "casadi-rk4", "euler", "auto"])
 def test_hold_of_a_ramp(method):
     res = load(diagram("zoh_ramp.yaml")).simulate(method=method)
     t = res.time
@@ -122,19 +122,6 @@ def test_hold_of_a_ramp(method):
     np.testing.assert_allclose(res["ramp.y"][:, 0], 0.5 + 3.0 * t, rtol=0, atol=1e-12)
 
 
-CVODES_NO_STATE = (
-    "cvodes on a diagram without continuous state fails in CasADi ('Ill-posed ODE - no "
-    "state', simulate.py Run._run_cvodes builds ca.integrator with nx = 0), and 'auto' picks "
-    "cvodes for a diagram with neither states nor sample times (Run.method); it should skip "
-    "integration when sys.x.size == 0")
-
-
-@pytest.mark.xfail(strict=True, reason=CVODES_NO_STATE)
-def test_hold_of_a_ramp_with_cvodes():
-    test_hold_of_a_ramp("cvodes")
-
-
-@pytest.mark.xfail(strict=True, reason=CVODES_NO_STATE)
 def test_static_diagram_with_auto(write):
     path = write("static.yaml", """
         blocks:
@@ -203,12 +190,6 @@ def test_clock_hits_near_ten_million_ticks(clock):
     np.testing.assert_array_equal(clock.time(inside), inside / 1000)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Clock.ticks(seconds) rejects 17.6 % of the instants k * 1 ms for k near 10^7 "
-    "('10000.003 s is not on the 0.001 s tick grid'): clock.py as_fraction uses "
-    "Fraction(seconds).limit_denominator(10**9), which near 1e4 s finds a closer fraction "
-    "with a denominator ~1e9 than k/1000; fix: Fraction(repr(seconds)).limit_denominator(...)"
-    " or round(seconds / base) with a tolerance of a few ulps"))
 def test_clock_ticks_round_trip_near_ten_million_ticks(clock):
     bad = [int(k) for k in WINDOW if _ticks_or_none(clock, clock.time(int(k))) != k]
     assert bad == []

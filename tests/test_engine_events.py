@@ -4,7 +4,6 @@ failures that must name the time and the first block whose output went bad."""
 from __future__ import annotations
 
 import re
-import sys
 
 import numpy as np
 import pytest
@@ -72,12 +71,6 @@ def braking_exact(t):
     return t1, np.where(t < t1, 2.0 - G * t**2 / 2, after)
 
 
-SET_ACTION_BUG = (
-    "an event 'action: {set: {...}}' crashes on Python < 3.12 with TypeError: unhashable "
-    "type: 'slice' (diagram.py Diagram._event keys Event.sets by Slot.slice); fix: key by "
-    "(start, stop) or keep a list of (slice, value) pairs")
-
-
 def _braking(method):
     res = load(diagram("braking.yaml")).simulate(method=method)
     t1, x = braking_exact(res.time)
@@ -88,15 +81,10 @@ def _braking(method):
     np.testing.assert_array_equal(res["accel.y"][:, 0], np.where(res.time < t1, -G, 4.0))
 
 
-@pytest.mark.xfail(sys.version_info < (3, 12), strict=True, reason=SET_ACTION_BUG)
 def test_event_sets_a_parameter_scipy():
     _braking("scipy")
 
 
-@pytest.mark.xfail(strict=True, reason=SET_ACTION_BUG + "; and with rk4 a non-stopping "
-                   "event keeps the state of the whole step integrated with the old "
-                   "parameter (simulate.py Run._run_fixed ignores x_hit when stop is false) "
-                   "instead of finishing the step from t_hit with the new one: error 6.8e-3")
 def test_event_sets_a_parameter_rk4():
     _braking("rk4")
 
@@ -134,20 +122,10 @@ def test_blow_up_names_the_time_and_the_block(method):
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-@pytest.mark.xfail(strict=True, reason=(
-    "with scipy the blow-up ends in solve_ivp's step-size collapse and simulate.py "
-    "Run._scipy_segment raises 'the integrator failed' without a block; it should look for "
-    "the block whose output or state derivative is (nearly) non-finite at sol.t[-1]"))
 def test_blow_up_names_the_time_and_the_block_scipy():
     _blowup("scipy")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "with cvodes the failure is reported at the start of the integration segment ('at t = 0 "
-    "s' for a diagram without sample instants): simulate.py Run._run_cvodes catches the "
-    "CasADi error and calls self._check(t_a, x * nan, ...), i.e. at t_a and with every state "
-    "set to NaN, so neither the time nor the block is the real one; it should integrate "
-    "the log grid piecewise (or bisect it) to find the last finite sample"))
 def test_blow_up_names_the_time_and_the_block_cvodes():
     _blowup("cvodes")
 

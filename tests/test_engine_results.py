@@ -85,10 +85,6 @@ def test_manifest(written):
         assert m["versions"][package]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "result directories are private (mode 0700): results.py atomic_directory builds them "
-    "with tempfile.mkdtemp, which ignores the umask, and renames them into place unchanged; "
-    "fix: os.chmod(tmp, 0o777 & ~umask) before the rename"))
 def test_result_directory_is_not_private(written):
     path, out, _ = written
     assert os.stat(out).st_mode & 0o055 == 0o055 & ~_umask(), oct(os.stat(out).st_mode)
@@ -149,12 +145,12 @@ def test_write_that_fails_midway_leaves_no_directory(tmp_path, monkeypatch):
 
 # -- failed runs ---------------------------------------------------------------------------------
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-@pytest.mark.parametrize("method", ["scipy", "cvodes", "rk4", "casadi-rk4", "euler"])
+@pytest.mark.parametrize("method", ["scipy", "casadi-rk4"])  # every mode: test_engine_events
 def test_a_run_that_blows_up_fails_and_writes_only_a_failed_manifest(tmp_path, method):
     out = tmp_path / "blowup"
     result = hrisim_cli("run", diagram("blowup.yaml"), "--out", out, "--method", method)
     assert result.exit_code == 1, result.output
-    assert "t = " in result.stderr
+    assert "t = " in result.stderr and "Integrator 'x'" in result.stderr
     assert not (out / "signals.npz").exists()
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json"]
     m = json.loads((out / "manifest.json").read_text())
@@ -172,11 +168,6 @@ def test_a_callback_returning_nan_fails_the_run(tmp_path, method):
     assert json.loads((out / "manifest.json").read_text())["status"] == "failed"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "with scipy a NaN from a callback stops solve_ivp with 'Required step size is less than "
-    "spacing between numbers' and simulate.py Run._scipy_segment raises SimulationError "
-    "without naming a block; it should run the non-finite check (Run._check) on the last "
-    "state and the callback outputs before reporting the integrator failure"))
 def test_a_callback_returning_nan_fails_the_run_with_scipy(tmp_path):
     result = hrisim_cli("run", diagram("callback_nan.yaml"), "--out", tmp_path / "n",
                         "--method", "scipy")
@@ -184,10 +175,6 @@ def test_a_callback_returning_nan_fails_the_run_with_scipy(tmp_path):
     assert "'cb'" in result.stderr and "t = 0.5" in result.stderr
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a callback whose NaN output reaches no state passes unnoticed (exit 0, NaN in "
-    "signals.npz): simulate.py Run._check returns early when every state is finite, so "
-    "non-finite outputs are only ever looked for after the state went bad"))
 def test_a_callback_returning_nan_into_no_state_fails_the_run(tmp_path, write):
     path = write("nan_out.yaml", """
         blocks:

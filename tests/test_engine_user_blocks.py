@@ -53,12 +53,6 @@ def test_callback_is_held_over_each_fixed_step(user, method):
     np.testing.assert_allclose(res["area.out"][:, 0], left_sum[k], atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "logged outputs of an opaque block (PythonFunction) are wrong: with rk4/euler every "
-    "logged row holds the values of the last step, because simulate.py Run._sample keeps "
-    "np.asarray(e) (a view, not a copy) and Run._opaque_e then overwrites e in place; with "
-    "scipy the samples at segment boundaries (here t_end) use e from the segment start "
-    "(y(1 s) logged as 0); fix: copy e in _sample and recompute _opaque_e at boundaries"))
 @pytest.mark.parametrize("method", ["scipy", "rk4"])
 def test_callback_outputs_are_logged(user, method):
     res = user.simulate(method=method)
@@ -67,17 +61,13 @@ def test_callback_outputs_are_logged(user, method):
     np.testing.assert_allclose(res["cb.w"], np.column_stack([t, 2 * t]), atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "cvodes and casadi-rk4 accept a diagram with an opaque block and silently freeze its "
-    "outputs at their t = 0 values (area stays 0): simulate.py Run.run checks only events "
-    "against the method; it should refuse (DiagramError) or fall back to scipy/rk4"))
 @pytest.mark.parametrize("method", ["cvodes", "casadi-rk4"])
-def test_callback_with_compiled_solvers(user, method):
-    try:
-        res = user.simulate(method=method)
-    except DiagramError:
-        return
-    np.testing.assert_allclose(res["area.out"][:, 0], 4 * res.time**3 / 3, atol=1e-3)
+def test_compiled_solvers_refuse_a_callback(user, method):
+    """Running everything inside CasADi cannot call Python: refused, naming the block."""
+    with pytest.raises(DiagramError) as info:
+        user.simulate(method=method)
+    (problem,) = info.value.problems
+    assert "cb" in problem.message and "scipy" in problem.fix
 
 
 def test_auto_uses_scipy_with_a_callback(user):

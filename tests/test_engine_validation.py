@@ -179,10 +179,6 @@ def test_size_mismatch(write):
     assert "[0:2]" in p.fix
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "graph.py _drive: an input whose only wire was rejected (size mismatch, or a source "
-    "whose size is unknown) is then also reported as 'input is not driven'; it should skip "
-    "inputs that have a (rejected) wire"))
 def test_size_mismatch_is_reported_once(write):
     path = write("bad.yaml", """
         blocks:
@@ -260,11 +256,6 @@ def test_algebraic_loop_lists_the_blocks(write):
     assert "Integrator" in p.fix and "UnitDelay" in p.fix
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a loop of size-inheriting blocks (Sum and scalar Gains) is never reported as an "
-    "algebraic loop: graph.py _size stalls on the cycle and reports 'cannot tell the size of "
-    "its inputs' for s, g and h (plus a spurious 'i.in: input is not driven'), and _schedule "
-    "only runs without problems; sizes are known from c.y, and the loop check needs no sizes"))
 def test_algebraic_loop_of_scalar_blocks(write):
     path = write("bad.yaml", """
         blocks:
@@ -378,11 +369,6 @@ def test_three_mistakes_are_reported_at_once(write):
                  start=line_containing(path, "- c.y -> i.in") + 1)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a block that fails to build (unknown type or parameter, bad unit) is missing from "
-    "Loaded.places (loader.py _Reader._block records it only on success), so graph.py check "
-    "reports each of its wires again as \"no block named 'g'\" and the blocks it fed as 'input "
-    "is not driven'; fix: record places (or a 'failed' set) before building the block"))
 def test_wired_bad_blocks_give_no_follow_up_problems(write):
     path = write("bad.yaml", """
         blocks:
@@ -402,11 +388,6 @@ def test_wired_bad_blocks_give_no_follow_up_problems(write):
     assert len(problems) == 3, "\n".join(map(str, problems))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "problems of the log:, solver: and events: sections are found only after the block "
-    "graph is valid (diagram.py Diagram.__init__ raises on the graph problems first), so a "
-    "diagram with a wiring mistake, an unknown logged signal and a misspelt solver key "
-    "reports only the wiring problems"))
 def test_solver_and_log_problems_are_collected_with_the_others(write):
     path = write("bad.yaml", """
         blocks:

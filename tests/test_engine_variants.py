@@ -114,11 +114,6 @@ def test_two_instances_of_one_subsystem_are_independent(write):
     assert {"a.int", "b.int"} <= set(load(path).blocks)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a wire to a port a subsystem does not export ('src.y -> lag.uu') is dropped without a "
-    "word: graph.py check skips endpoints whose block is in loaded.places (the subsystem is), "
-    "so only 'lag.err.in1: input is not driven' is reported; fix: for a subsystem name, "
-    "report 'Subsystem lag has no exported input uu' with did_you_mean over its ports"))
 def test_unknown_exported_port_is_reported(write):
     inner = diagram("lag_inner.yaml")
     path = write("outer.yaml", f"""
@@ -134,12 +129,6 @@ def test_unknown_exported_port_is_reported(write):
     assert p.line == line_containing(path, "lag.uu") and "'u'" in p.fix
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "subsystems inside subsystems lose their exported ports: loader.py _Reader._subsystem "
-    "copies the inner level's exports, which already carry full names ('pair.first.u'), "
-    "under the prefix again ('pair.pair.first.u'), and _resolve_exports follows one level "
-    "only, so 'first.y -> second.u' inside lag_pair.yaml and 'step.y -> pair.u' outside are "
-    "left undriven; fix: keep exports under full names and resolve them until a block port"))
 def test_nested_subsystems_two_levels_deep():
     d = load(diagram("lag_nested.yaml"))
     assert {"pair.first.int", "pair.second.int"} <= set(d.blocks)
@@ -155,10 +144,6 @@ def test_nested_subsystems_two_levels_deep():
     np.testing.assert_allclose(res["pair.second.int.out"][:, 0], series, atol=1e-7)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a variant named off/on/yes/no is read by YAML 1.1 as a boolean; the engine then "
-    "crashes with TypeError in describe.py describe_diagram (', '.join(d.variants)) and in "
-    "errors.py did_you_mean (sorted() of bool and str) instead of reporting the name"))
 def test_variant_names_that_yaml_reads_as_booleans(write):
     path = write("v.yaml", """
         blocks:
