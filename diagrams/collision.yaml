@@ -82,7 +82,8 @@ plots:
   - {title: "Estimated TCP force", signals: [observer.F_hat, contact.F], ylabel: "F (N)"}
   - {title: "TCP position", signals: [robot.x], ylabel: "x, y (m)", hlines: [0.5]}
 
-solver: {method: cvodes, rtol: 1.0e-10, atol: 1.0e-12, t_end: 10, log_step: 1 ms}
+# method auto: RK4 at the 1 ms noise period, run entirely inside CasADi
+solver: {t_end: 10, log_step: 1 ms}
 
 variants:
   clean: {disable: [noise]}

@@ -105,10 +105,11 @@ def _settling(t, err, band=0.02) -> float:
 
 
 def _overshoot(err) -> float:
-    """Largest excursion past the target relative to the initial error, in %."""
+    """Largest excursion past the target along the initial error, in % of the initial error:
+    max_t (-e(t) . e(0)) / |e(0)|^2."""
     e0 = err[0]
-    past = np.where(np.abs(e0) > 1e-9, -err / np.where(np.abs(e0) > 1e-9, e0, 1), 0)
-    return float(100 * max(0.0, np.max(past)))
+    scale = float(e0 @ e0)
+    return float(100 * max(0.0, np.max(-(err @ e0)) / scale)) if scale > 1e-18 else 0.0
 
 
 def merits(fig: Figure, d, res) -> dict:

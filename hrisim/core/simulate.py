@@ -401,42 +401,63 @@ class Run:
         return None
 
     # -- fixed step entirely inside CasADi ---------------------------------------------------------
-    def _run_casadi_rk4(self) -> Trace:
+    def _tick_function(self, n_sub: int, h: float) -> ca.Function:
+        """One tick of ``n_sub`` RK4 steps followed by the discrete updates due at its end
+        (cached on the shared system: building it is the costly part)."""
         sys_ = self.sys
+        cache = sys_.__dict__.setdefault("_tick_functions", {})
+        if (n_sub, h) in cache:
+            return cache[(n_sub, h)]
         t, X, Z, P, E = sys_.symbols
-        n_sub = self._steps_per_tick()
-        h = float(self.clock.base) / n_sub
         step = self._step_function(False)
         mask = ca.SX.sym("mask", sys_.z.size)
         xk = X
         for j in range(n_sub):
             xk = step(t + j * h, xk, Z, P, E, h)
-        t1 = t + n_sub * h
-        znext = ca.Function("zn", [t, X, Z, P, E], [sys_.ZNEXT])(t1, xk, Z, P, E)
+        znext = ca.Function("zn", [t, X, Z, P, E], [sys_.ZNEXT])(t + n_sub * h, xk, Z, P, E)
         zk = ca.if_else(mask > 0.5, znext, Z) if sys_.z.size else Z
-        tick_fn = ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask],
-                              [ca.vertcat(xk, zk)])
+        cache[(n_sub, h)] = ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask],
+                                        [ca.vertcat(xk, zk)])
+        return cache[(n_sub, h)]
+
+    CHUNK = 500  # ticks per mapaccum call: building one grows with the square of its length
+
+    def _run_casadi_rk4(self) -> Trace:
+        sys_ = self.sys
+        n_sub = self._steps_per_tick()
+        tick_fn = self._tick_function(n_sub, float(self.clock.base) / n_sub)
         n = self.end_tick
         x0, z0, e0 = self._initial()
         ticks = np.arange(n, dtype=np.int64)
         e_seq = self._table_sequence(ticks, e0)
         mask_seq = self._mask_sequence(ticks + 1)
-        runner = tick_fn.mapaccum("run", n)
-        states = runner(np.concatenate([x0, z0]), self.clock.time(ticks)[None, :], self.p,
-                        e_seq, mask_seq)
-        states = np.asarray(states)
+        times_seq = self.clock.time(ticks)[None, :]
+        runners = tick_fn.__dict__.setdefault("_runners", {})
+        xz, parts = np.concatenate([x0, z0]), []
+        for start in range(0, n, self.CHUNK):
+            m = min(self.CHUNK, n - start)
+            if m not in runners:
+                runners[m] = tick_fn.mapaccum(f"run{m}", m)
+            block = slice(start, start + m)
+            out = np.asarray(runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
+                                        mask_seq[:, block]))
+            parts.append(out)
+            xz = out[:, -1]
+            if not np.all(np.isfinite(xz)):
+                break
+        states = np.column_stack(parts) if parts else np.zeros((xz.size, 0))
         nx = sys_.x.size
+        done = states.shape[1]
         all_x = np.column_stack([x0, states[:nx, :]])
         all_z = np.column_stack([z0, states[nx:, :]])
-        e_all = np.column_stack([e0, self._table_sequence(ticks + 1, e0)])
+        e_all = np.column_stack([e0, self._table_sequence(ticks[:done] + 1, e0)])
         if not np.all(np.isfinite(all_x)):
             bad = int(np.argmax(~np.all(np.isfinite(all_x), axis=0)))
             self._check(self.clock.time(bad), all_x[:, bad], all_z[:, bad], e_all[:, bad])
         sel = self.log_ticks
-        times = self.clock.time(sel)
-        y = np.asarray(self.f_y.map(len(sel))(times[None, :], all_x[:, sel], all_z[:, sel],
-                                              self.p, e_all[:, sel])).T
-        return Trace(times, y, [], "casadi-rk4", all_x[:, -1], all_z[:, -1])
+        samples = [(np.atleast_1d(self.clock.time(int(k))), all_x[:, k], all_z[:, k],
+                    e_all[:, k], self.p) for k in sel]
+        return self._trace(samples, "casadi-rk4", all_x[:, -1], all_z[:, -1])
 
     def _table_sequence(self, ticks: np.ndarray, e0: np.ndarray) -> np.ndarray:
         seq = np.repeat(e0[:, None], len(ticks), axis=1)
