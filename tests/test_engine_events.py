@@ -138,3 +138,31 @@ def test_nan_names_the_first_block_that_went_bad(method):
     message = str(info.value)
     assert "cb.y" in message and "PythonFunction 'cb'" in message, message
     assert 0.5 <= failure_time(message) <= 0.5 + 1e-3 + 1e-12, message
+
+
+@pytest.mark.parametrize("method", ["scipy", "rk4"])
+def test_two_events_on_vector_elements(write, method):
+    """x[0] falls under gravity until 1 m (then coasts), x[1] moves at 1 m/s and stops the run
+    at 0.9 m: t1 = sqrt(2 / g), then x[0](0.9 s) = 1 - g t1 (0.9 - t1)."""
+    path = write("two.yaml", """
+        blocks:
+          accel: {type: Constant, value: [-9.81, 0.0]}
+          vel: {type: Integrator, x0: [0.0, 1.0]}
+          pos: {type: Integrator, x0: [2.0, 0.0]}
+        connections:
+          - accel.y -> vel.in
+          - vel.out -> pos.in
+        events:
+          - {name: coast, signal: "pos.out[0]", falling: 1.0,
+             action: {set: {accel.value: [0.0, 0.0]}}}
+          - {name: far, signal: "pos.out[1]", rising: 0.9, action: stop}
+        log: [pos.out]
+        solver: {t_end: 3.0, log_step: 1 ms, rtol: 1e-10, atol: 1e-12}
+        """)
+    res = load(path).simulate(method=method)
+    t1 = np.sqrt(2 / G)
+    assert [name for name, _ in res.events] == ["coast", "far"]
+    assert res.events[0][1] == pytest.approx(t1, abs=1e-6)
+    assert res.events[1][1] == pytest.approx(0.9, abs=1e-6)
+    assert res.time[-1] == pytest.approx(0.9, abs=1e-6)
+    np.testing.assert_allclose(res["pos.out"][-1], [1 - G * t1 * (0.9 - t1), 0.9], atol=1e-6)

@@ -156,3 +156,25 @@ def test_variant_names_that_yaml_reads_as_booleans(write):
     assert "Traceback" not in result.output
     result = hrisim_cli("check", path, "--variant", "of")
     assert result.exit_code == 2
+
+
+@pytest.mark.parametrize("method", ["scipy", "cvodes", "rk4", "casadi-rk4"])
+def test_disabled_integrator_reads_zero_and_does_not_integrate(write, method):
+    path = write("dis.yaml", """
+        blocks:
+          c: {type: Constant, value: 2.0}
+          i: {type: Integrator, x0: 5.0}
+          g: {type: Gain, k: 3.0}
+        connections:
+          - c.y -> i.in
+          - i.out -> g.in
+        log: [i.out, g.out]
+        variants:
+          frozen: {disable: [i]}
+        solver: {t_end: 1.0, log_step: 0.1}
+        """)
+    res = load(path, variant="frozen").simulate(method=method)
+    np.testing.assert_array_equal(res["i.out"][:, 0], 0.0)
+    np.testing.assert_array_equal(res["g.out"][:, 0], 0.0)
+    res = load(path).simulate(method=method)
+    np.testing.assert_allclose(res["g.out"][:, 0], 3 * (5 + 2 * res.time), atol=1e-9)
