@@ -130,8 +130,11 @@ def merits(fig: Figure, d, res) -> dict:
         x = res["robot.x"]
         x_des = np.asarray(d.blocks["impedance"].p["x_des"]).reshape(-1)
         err = x - x_des
-        out["overshoot_%"] = _overshoot(err) if fig.kind != "observer" else None
-        out["settling_2%_s"] = _settling(t, err) if fig.kind != "observer" else None
+        if fig.kind != "observer":
+            out["overshoot_%"] = _overshoot(err)
+            past = np.where(np.sign(err) == -np.sign(err[0]), np.abs(err), 0.0)
+            out["axis_overshoot_mm"] = (1e3 * past.max(axis=0)).round(1).tolist()
+            out["settling_2%_s"] = _settling(t, err)
         out["final_x_m"] = x[-1].round(4).tolist()
         out["final_error_mm"] = float(1e3 * np.linalg.norm(err[-1]))
     if fig.kind in ("cartesian", "nullspace"):
@@ -219,8 +222,16 @@ def _observations(fig: Figure, m: dict) -> list[str]:
             notes.append("m_kin stays above alpha = 0.08 throughout.")
     if fig.number == "14" and "final_m_kin" in m:
         notes.append(f"final m_kin = {m['final_m_kin']:.2e}")
+    if fig.kind == "cartesian" and "axis_overshoot_mm" in m:
+        notes.append(f"the TCP passes the target by {m['axis_overshoot_mm']} mm in x and y "
+                     f"({m['overshoot_%']:.1f} % along the initial error)")
     if fig.kind == "observer" and "residual_std_before_contact_Nm" in m:
-        notes.append(f"residual std before contact: {m['residual_std_before_contact_Nm']} N m")
+        delay = m.get("detection_delay_s")
+        seen = f"after {1e3 * delay:.0f} ms" if delay is not None else "never"
+        notes.append(f"residual std before contact: {m['residual_std_before_contact_Nm']} N m; "
+                     f"with a threshold of {m['threshold_Nm']:.2f} N m (half the contact "
+                     f"torque) the contact is seen {seen} with {m['false_alarms']} false "
+                     "alarm(s) before it")
     return notes
 
 

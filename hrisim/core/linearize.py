@@ -61,13 +61,13 @@ def linearize(diagram, inputs: list[str], outputs: list[str], equilibrium: bool 
 
     in_ports = [_split_port(s) for s in inputs]
     out_ports = [diagram.resolve_signal(s) for s in outputs]
-    base = diagram.system
     system = System(diagram.graph, set(), diagram.loaded.places, tuple(in_ports))
     system.blocks = diagram.blocks
     t, X, Z, P, E = system.symbols
     W = system.W
     y = ca.vertcat(*(system.signals[key] for key in out_ports))
-    p0 = base.p0() if not diagram.disabled else _p_with_disabled(system, diagram.disabled)
+    system.disabled = set(diagram.disabled)
+    p0 = system.p0()
     z0, e0 = system.z0(), np.zeros(system.e.size)
     x0 = system.x0()
     if equilibrium:
@@ -96,11 +96,6 @@ def control_names(names: list[str]) -> list[str]:
 def _split_port(text: str) -> tuple[str, str]:
     block, _, port = text.rpartition(".")
     return block, port
-
-
-def _p_with_disabled(system: System, disabled: set[str]) -> np.ndarray:
-    system.disabled = set(disabled)
-    return system.p0()
 
 
 def _equilibrium(system: System, x0, z0, p0, e0) -> np.ndarray:

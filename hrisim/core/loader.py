@@ -68,9 +68,8 @@ def parse_override(text: str) -> tuple[str, object]:
                                     "expected block.param=value", "e.g. --set pd.Kp=20")])
     try:
         return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError as exc:
-        raise DiagramError([Problem(COMMAND_LINE, None, f"--set {text}",
-                                    f"cannot read the value: {exc}")]) from exc
+    except yaml.YAMLError:
+        return key.strip(), value.strip()  # e.g. '[-60, -30, 20] deg': read by the unit parser
 
 
 class _Reader:
