@@ -51,8 +51,9 @@ def test_plant_initial_state_units_and_implementation():
     arm = make_block("PlanarArm", q0="[-60, -30, 20] deg", qdot0=0.5)
     assert np.allclose(arm.d.x0, np.concatenate([Q_I, np.full(3, 0.5)]))
     assert arm.d.feedthrough == {k: () for k in arm.d.outputs}
-    with pytest.raises(ParamError, match="only 'native'"):
-        make_block("PlanarArm", implementation="fmu")
+    with pytest.raises(ParamError, match="'matlab' is not available") as info:
+        make_block("PlanarArm", implementation="matlab")
+    assert "native" in info.value.fix and "fmu" in info.value.fix
 
 
 def test_gravity_compensation_is_g():
