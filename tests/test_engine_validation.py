@@ -319,11 +319,13 @@ def test_missing_subsystem_diagram(write):
 
 def test_bad_set_syntax():
     for text, hint in (("pos.x0", "block.param=value"), ("posx0=1", "block.param=value"),
-                       ("pos.x0=[1", "cannot read the value")):
+                       ("pos.x0=[1", "[1")):
         with pytest.raises(DiagramError) as info:
             load(diagram("msd.yaml"), set=[text])
         (p,) = info.value.problems
-        assert p.file == "<command line>" and hint in p.message and text in p.where
+        assert p.file == "<command line>" and p.line is None, str(p)
+        assert hint in p.message and p.fix, str(p)
+        assert str(p).startswith("<command line>: ")
 
 
 def test_set_of_an_unknown_block_or_a_bad_value():
