@@ -18,6 +18,7 @@ import numpy as np
 from .block import OpaqueBlock
 from .clock import Clock
 from .errors import DiagramError, Problem, SimulationError
+from .fastcall import FastFunction
 from .settings import SolverSettings
 from .system import System
 
@@ -63,9 +64,13 @@ class Run:
         self.fired: list[tuple[str, float]] = []
         self._setup_clock()
         t, X, Z, P, E = system.symbols
-        self.f_xdot = ca.Function("xdot", [t, X, Z, P, E], [system.XDOT])
-        self.f_y = ca.Function("y", [t, X, Z, P, E], [system.Y])
-        self.f_znext = ca.Function("znext", [t, X, Z, P, E], [system.ZNEXT])
+        self.f_y = ca.Function("y", [t, X, Z, P, E], [system.Y])  # mapped over the log
+        self.f_xdot = FastFunction(ca.Function("xdot", [t, X, Z, P, E], [system.XDOT]))
+        self.y_at = FastFunction(self.f_y)
+        self.f_znext = FastFunction(ca.Function("znext", [t, X, Z, P, E], [system.ZNEXT]))
+        self.opaque_inputs = {name: FastFunction(f) for name, f in system.opaque_inputs.items()}
+        # Opaque blocks with continuous states (an FMU in Model Exchange) get their part of x.
+        self.stateful = [n for n in system.opaque if system.blocks[n].d.x0.size]
 
     # -- the tick grid ------------------------------------------------------------------------
     def _setup_clock(self) -> None:
@@ -111,16 +116,23 @@ class Run:
                     e[self.sys.e.slots[(name, port)].slice] = self.tables[name][row]
         return e
 
+    def _inputs(self, name: str, t: float, x, z, e) -> dict:
+        """The inputs of opaque block ``name`` at (t, x, z, e), by port."""
+        if not self.sys.blocks[name].d.inputs:
+            return {}
+        return self.sys.split_inputs(name, self.opaque_inputs[name](t, x, z, self.p, e))
+
     def _opaque_e(self, t: float, x, z, e: np.ndarray) -> np.ndarray:
+        """Fill ``e`` with the opaque blocks' outputs (and state derivatives) at (t, x, z)."""
+        for name in self.stateful:
+            self.sys.blocks[name].set_state_numeric(t, x[self.sys.x.slots[name].slice])
         for name in self.sys.opaque:
             block: OpaqueBlock = self.sys.blocks[name]
-            if block.d.inputs:
-                u = np.asarray(self.sys.opaque_inputs[name](t, x, z, self.p, e)).reshape(-1)
-                u = self.sys.split_inputs(name, u)
-            else:
-                u = {}
-            for port, value in block.output_numeric(t, u).items():
+            for port, value in block.output_numeric(t, self._inputs(name, t, x, z, e)).items():
                 e[self.sys.e.slots[(name, port)].slice] = value
+        for name in self.stateful:
+            xdot = self.sys.blocks[name].derivative_numeric(t, self._inputs(name, t, x, z, e))
+            e[self.sys.e.slots[(name, "__xdot__")].slice] = xdot
         return e
 
     def _instant(self, tick: int, x, z, e):
@@ -128,19 +140,21 @@ class Run:
         t = self.clock.time(tick)
         due = [n for n, ticks in self.hit_ticks.items()
                if ticks.size and ticks[min(np.searchsorted(ticks, tick), ticks.size - 1)] == tick]
+        if self.sys.opaque:
+            e = self._opaque_e(t, x, z, e.copy())  # the values just before the instant
         if not due:
-            return z, (self._opaque_e(t, x, z, e.copy()) if self.sys.opaque else e)
-        znext = np.asarray(self.f_znext(t, x, z, self.p, e)).reshape(-1) if z.size else z
+            return z, e
+        znext = self.f_znext(t, x, z, self.p, e) if z.size else z
+        stepped = [(name, self._inputs(name, t, x, z, e)) for name in due
+                   if isinstance(self.sys.blocks[name], OpaqueBlock)
+                   and name not in self.sys.disabled]
         z = z.copy()
         for name in due:
             if name in self.sys.z.slots:
                 sl = self.sys.z.slots[name].slice
                 z[sl] = znext[sl]
-            block = self.sys.blocks[name]
-            if isinstance(block, OpaqueBlock) and name not in self.sys.disabled:
-                u = np.asarray(self.sys.opaque_inputs[name](t, x, z, self.p, e)).reshape(-1) \
-                    if block.d.inputs else np.zeros(0)
-                block.update_numeric(t, self.sys.split_inputs(name, u))
+        for name, u in stepped:
+            self.sys.blocks[name].update_numeric(t, u)
         e = self._table_e(tick, e.copy())
         return z, self._opaque_e(t, x, z, e)
 
@@ -158,14 +172,14 @@ class Run:
                 raise DiagramError([Problem("<solver>", None, "solver.method",
                                             f"{method} cannot locate state events",
                                             "use method scipy, rk4 or euler")])
-            if sys_.opaque and compiled:
+            if not sys_.x.size:
+                runner = self._run_fixed  # nothing to integrate: step through the instants
+            elif sys_.opaque and compiled:
                 raise DiagramError([Problem(
                     "<solver>", None, "solver.method",
                     f"{method} runs the whole diagram inside CasADi, but "
                     f"{', '.join(sys_.opaque)} is evaluated in Python",
                     "use method scipy, rk4 or euler (auto picks scipy)")])
-            if not sys_.x.size:
-                runner = self._run_fixed  # nothing to integrate: step through the instants
             return runner()
         finally:
             for name in sys_.opaque:
@@ -179,7 +193,9 @@ class Run:
         return x, z, e
 
     def _y(self, t, x, z, e) -> np.ndarray:
-        return np.asarray(self.f_y(t, x, z, self.p, e)).reshape(-1)
+        if self.stateful:
+            e = self._opaque_e(t, x, z, e.copy())
+        return self.y_at(t, x, z, self.p, e)
 
     def _check(self, t: float, x, z, e) -> None:
         """Stop the run when the state is no longer finite, naming the block at fault."""
@@ -196,7 +212,7 @@ class Run:
                 if not np.all(np.isfinite(sys_.signal(y, name, port))):
                     return (f"at t = {t:.6g} s the output {name}.{port} of "
                             f"{sys_.blocks[name].type_name} '{name}' is not finite")
-            xdot = np.asarray(self.f_xdot(t, np.nan_to_num(x), z, self.p, e)).reshape(-1)
+            xdot = self.f_xdot(t, np.nan_to_num(x), z, self.p, e)
         rates = {name: float(np.max(np.abs(xdot[slot.slice]), initial=0.0))
                  for name, slot in sys_.x.slots.items()}
         for name, rate in rates.items():
@@ -273,7 +289,7 @@ class Run:
 
         def rhs(t, xv):
             ev = self._opaque_e(t, xv, z, e.copy()) if self.sys.opaque else e
-            xdot = np.asarray(self.f_xdot(t, xv, z, self.p, ev)).reshape(-1)
+            xdot = self.f_xdot(t, xv, z, self.p, ev)
             if not np.all(np.isfinite(xdot)) and (not first_bad or t < first_bad[0][0]):
                 first_bad[:] = [(t, np.array(xv), ev)]
             return xdot
@@ -322,6 +338,27 @@ class Run:
         return g
 
     # -- fixed step in a Python loop (opaque blocks are held over each step) ---------------------
+    def _numeric_step(self, euler: bool):
+        """``step(t, x, z, p, e, h) -> x`` for the Python loop: the compiled step, or, with
+        opaque continuous states, RK4 stages that re-evaluate those blocks at every stage."""
+        if not self.stateful:
+            return FastFunction(self._step_function(euler))
+
+        def step(t, x, z, p, e, h):
+            def f(ts, xs):
+                return self.f_xdot(ts, xs, z, p, self._opaque_e(ts, xs, z, np.array(e)))
+
+            x = np.asarray(x, dtype=float).reshape(-1)
+            if euler:
+                return x + h * f(t, x)
+            k1 = f(t, x)
+            k2 = f(t + h / 2, x + h / 2 * k1)
+            k3 = f(t + h / 2, x + h / 2 * k2)
+            k4 = f(t + h * (1 - 1e-9), x + h * k3)  # as in the compiled step
+            return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+        return step
+
     def _step_function(self, euler: bool) -> ca.Function:
         t, X, Z, P, E = self.sys.symbols
         h = ca.SX.sym("h")
@@ -342,7 +379,7 @@ class Run:
         return max(1, int(np.ceil(float(self.clock.base) / self.s.step - 1e-9)))
 
     def _run_fixed(self) -> Trace:
-        step = self._step_function(self.method == "euler")
+        step = self._numeric_step(self.method == "euler")
         x, z, e = self._initial()
         n_sub = self._steps_per_tick()
         h = float(self.clock.base) / n_sub
@@ -354,7 +391,7 @@ class Run:
                 t = self.clock.time(tick)
                 for j in range(n_sub):
                     x_prev, t_prev = x, t + j * h
-                    x = np.asarray(step(t_prev, x, z, self.p, e, h)).reshape(-1)
+                    x = step(t_prev, x, z, self.p, e, h)
                     if self.sys.opaque:
                         e = self._opaque_e(t_prev + h, x, z, e)
                     fired = self._fixed_events(step, t_prev, h, x_prev, x, z, e)
@@ -364,7 +401,7 @@ class Run:
                             samples.append(self._sample(t_hit, x_hit, z, e))
                             return self._trace(samples, self.method, x_hit, z)
                         rest = t_prev + h - t_hit  # finish the step with the new parameters
-                        x = np.asarray(step(t_hit, x_hit, z, self.p, e, rest)).reshape(-1)
+                        x = step(t_hit, x_hit, z, self.p, e, rest)
                 self._check(self.clock.time(tick + 1), x, z, e)
                 if tick + 1 in hits:
                     z, e = self._instant(tick + 1, x, z, e)
@@ -385,13 +422,13 @@ class Run:
             lo, hi = 0.0, h
             for _ in range(60):
                 mid = (lo + hi) / 2
-                xm = np.asarray(step(t0, x0, z, self.p, e, mid)).reshape(-1)
+                xm = step(t0, x0, z, self.p, e, mid)
                 gm = self._y(t0 + mid, xm, z, e)[event.index] - event.level
                 if (gm >= 0) == (g1 >= 0):
                     hi = mid
                 else:
                     lo = mid
-            x_hit = np.asarray(step(t0, x0, z, self.p, e, hi)).reshape(-1)
+            x_hit = step(t0, x0, z, self.p, e, hi)
             self.fired.append((event.name, t0 + hi))
             del self.events[k]
             if not event.stop:

@@ -1,0 +1,38 @@
+"""Calling a CasADi function from Python with numpy arrays, without DM conversions.
+
+CasADi's buffer interface evaluates in well under a microsecond, against tens of
+microseconds for ``f(x).full()``; the fixed-step loops and the opaque-block inputs use it.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+
+class FastFunction:
+    """``f(*arrays) -> array`` (or a tuple for several outputs) through ``Function.buffer``.
+
+    Inputs and outputs are dense and flattened column-major; results are fresh copies.
+    """
+
+    def __init__(self, f: ca.Function):
+        symbols = [ca.SX.sym(f.name_in(i), f.size1_in(i), f.size2_in(i))
+                   for i in range(f.n_in())]
+        outputs = f.call(symbols)
+        self.f = ca.Function(f.name(), symbols, [ca.densify(o) for o in outputs])
+        self._buffer, self._run = self.f.buffer()
+        self._args = [np.zeros(f.size1_in(i) * f.size2_in(i)) for i in range(f.n_in())]
+        self._outs = [np.zeros(f.size1_out(i) * f.size2_out(i)) for i in range(f.n_out())]
+        for i, array in enumerate(self._args):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate(self._outs):
+            self._buffer.set_res(i, memoryview(array))
+
+    def __call__(self, *args):
+        for target, value in zip(self._args, args, strict=True):
+            target[:] = np.asarray(value, dtype=float).reshape(-1, order="F")
+        self._run()
+        if len(self._outs) == 1:
+            return self._outs[0].copy()
+        return tuple(out.copy() for out in self._outs)
