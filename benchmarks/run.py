@@ -25,10 +25,10 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import baselines  # noqa: E402
-
-from hrisim import load  # noqa: E402
 from hrisim.blocks.robot.model import arm_model, symbolic_function  # noqa: E402
 from hrisim.blocks.robot.params import load_robot  # noqa: E402
+
+from hrisim import load  # noqa: E402
 
 ACCURATE = 1e-5
 MODES = ("cvodes", "casadi-rk4", "scipy", "rk4")
@@ -151,8 +151,8 @@ def scale_case(sizes=(3, 7, 15, 30), repeats: int = 200) -> dict:
         k4 = f(x + h * k3)
         step = ca.Function("step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
         buffer_step, run_step = _buffer_call(step, [np.concatenate([q, qd])])
-        fd_s, _ = timed(lambda: [run_fd() for _ in range(repeats)], 3)
-        step_s, _ = timed(lambda: [run_step() for _ in range(repeats)], 3)
+        fd_s, _ = timed(lambda f=run_fd: [f() for _ in range(repeats)], 3)
+        step_s, _ = timed(lambda f=run_step: [f() for _ in range(repeats)], 3)
         row = {"build fd (s)": build, "fd instructions": fd.n_instructions(),
                "fd call (us)": 1e6 * fd_s / repeats, "RK4 step (us)": 1e6 * step_s / repeats}
         row.update(_pinocchio(n, model, q, qd, tau, repeats))

@@ -184,7 +184,8 @@ def test_damp_is_consistent_with_the_modes(Kp, zeta):
     )
     root = np.emath.sqrt(zeta**2 - 1.0)
     expected = np.array([w * (-zeta + s * root) for w in modes.omega for s in (1, -1)])
-    key = lambda p: (np.round(p.real, 6), np.round(abs(p.imag), 6))
+    def key(p):
+        return (np.round(p.real, 6), np.round(abs(p.imag), 6))
     np.testing.assert_allclose(sorted(poles, key=key), sorted(expected, key=key), rtol=1e-6)
     if zeta < 1:
         np.testing.assert_allclose(ratio, zeta, rtol=1e-9)
@@ -386,7 +387,8 @@ def test_best_gain_for_noise_growing_linearly_with_gain():
 def test_best_gain_for_a_tcp_push_at_the_initial_configuration():
     tau = tcp_jacobian(Q_INIT).T @ np.array([0.0, -10.0])
     grid = np.logspace(-1, 3, 801)
-    noise = lambda k: residual_noise_std(k, M_INIT, G_INIT, 1e-3, 1e-2, 1e-3)
+    def noise(k):
+        return residual_noise_std(k, M_INIT, G_INIT, 1e-3, 1e-2, 1e-3)
     best = best_observer_gain(grid, tau, noise)
     t_best = settling_time_with_noise(best, tau, noise(best)).max()
     assert np.isfinite(t_best)
