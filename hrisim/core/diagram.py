@@ -171,7 +171,8 @@ class Diagram:
             (self._signals(log, "--log") if log else self.log)
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
-        run = Run(self.system, s, self.system.p0(), self._events(), progress)
+        keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
+        run = Run(self.system, s, self.system.p0(), self._events(), progress, keys)
         trace = run.run()
         return Result(self, trace, names, s)
 

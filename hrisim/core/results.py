@@ -27,8 +27,8 @@ class Result:
         self.signals: dict[str, np.ndarray] = {}
         for name in names:
             block, port = diagram.resolve_signal(name)
-            self.signals[name] = np.ascontiguousarray(
-                diagram.system.signal(trace.y, block, port), dtype=float)
+            self.signals[name] = np.ascontiguousarray(trace.y[:, trace.columns[(block, port)]],
+                                                      dtype=float)
         self.wall_time = 0.0
 
     def __getitem__(self, name: str) -> np.ndarray:

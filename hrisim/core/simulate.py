@@ -45,6 +45,7 @@ class Trace:
     method: str
     x_end: np.ndarray
     z_end: np.ndarray
+    columns: dict  # (block, port) -> columns of y
 
 
 def progress_enabled() -> bool:
@@ -55,20 +56,25 @@ class Run:
     """One run of a :class:`System` from its initial state with parameters ``p``."""
 
     def __init__(self, system: System, settings: SolverSettings, p: np.ndarray,
-                 events: list[Event] | None = None, progress: bool | None = None):
+                 events: list[Event] | None = None, progress: bool | None = None,
+                 log_keys: list[tuple[str, str]] | None = None):
         self.sys = system
         self.s = settings
         self.p = np.array(p, dtype=float)
         self.events = events or []
         self.progress = progress_enabled() if progress is None else progress
+        self.log_keys = log_keys  # the outputs to record (None: all)
         self.fired: list[tuple[str, float]] = []
         self._setup_clock()
-        t, X, Z, P, E = system.symbols
-        self.f_y = ca.Function("y", [t, X, Z, P, E], [system.Y])  # mapped over the log
-        self.f_xdot = FastFunction(ca.Function("xdot", [t, X, Z, P, E], [system.XDOT]))
-        self.y_at = FastFunction(self.f_y)
-        self.f_znext = FastFunction(ca.Function("znext", [t, X, Z, P, E], [system.ZNEXT]))
-        self.opaque_inputs = {name: FastFunction(f) for name, f in system.opaque_inputs.items()}
+        args = list(system.symbols)
+        self.f_y = system.cached("y", lambda: ca.Function("y", args, [system.Y]))
+        self.y_at = system.cached("y fast", lambda: FastFunction(self.f_y))
+        self.f_xdot = system.cached("xdot fast", lambda: FastFunction(
+            ca.Function("xdot", args, [system.XDOT])))
+        self.f_znext = system.cached("znext fast", lambda: FastFunction(
+            ca.Function("znext", args, [system.ZNEXT])))
+        self.opaque_inputs = system.cached("opaque inputs", lambda: {
+            name: FastFunction(f) for name, f in system.opaque_inputs.items()})
         # Opaque blocks with continuous states (an FMU in Model Exchange) get their part of x.
         self.stateful = [n for n in system.opaque if system.blocks[n].d.x0.size]
 
@@ -236,23 +242,48 @@ class Run:
                     desc="simulating")
 
     def _trace(self, samples: list, method: str, x, z) -> Trace:
-        """Evaluate every logged output at the recorded (t, x, z, e, p) samples in one call."""
-        n = len(samples)
-        t, xs, zs, es, ps = (np.column_stack([s[i] for s in samples]) if n else None
-                             for i in range(5))
-        y = np.asarray(self.f_y.map(n)(t, xs, zs, ps, es)).T if n else np.zeros((0, 0))
+        """Evaluate the logged outputs at the recorded samples in one mapped call."""
+        n = sum(block[0].shape[1] for block in samples)
+        if not n:
+            return Trace(np.zeros(0), np.zeros((0, 0)), self.fired, method, x, z, {})
+        t, xs, zs, es, ps = (  # shared z, e, p (one column) widened to the block's samples
+            np.concatenate([np.broadcast_to(b[i], (b[i].shape[0], b[0].shape[1]))
+                            for b in samples], axis=1) for i in range(5))
+        same_p = all(np.array_equal(b[4], samples[0][4]) for b in samples)
+        f_log, columns = self._log_function()
+        y = np.asarray(f_log.map(n)(t, xs, zs, samples[0][4] if same_p else ps, es)).T
         if not np.all(np.isfinite(y)):
             k = int(np.argmax(~np.all(np.isfinite(y), axis=1)))
             self.p = ps[:, k]
-            raise SimulationError(self._culprit(float(t[0, k]), xs[:, k], zs[:, k], es[:, k],
-                                                y[k]))
-        return Trace(t.reshape(-1), y.reshape(n, -1), self.fired, method, x, z)
+            raise SimulationError(self._culprit(float(t[0, k]), xs[:, k], zs[:, k], es[:, k]))
+        return Trace(t.reshape(-1), y.reshape(n, -1), self.fired, method, x, z, columns)
+
+    def _log_function(self):
+        """The logged outputs as one function (cached per selection), and their columns."""
+        keys = self.log_keys if self.log_keys is not None else list(self.sys.y.slots)
+        columns, start = {}, 0
+        for key in keys:
+            size = self.sys.y.slots[key].size
+            columns[key] = slice(start, start + size)
+            start += size
+
+        def build():
+            Y = self.sys.Y
+            rows = [Y[self.sys.y.slots[key].slice] for key in keys]
+            return ca.Function("logged", list(self.sys.symbols),
+                               [ca.vertcat(*rows) if rows else ca.SX(0, 1)])
+
+        return self.sys.cached(("log", tuple(keys)), build), columns
 
     def _sample(self, t, x, z, e) -> tuple:
         """A copy of everything the outputs at ``t`` depend on (events may change p)."""
-        return (np.atleast_1d(float(t)), np.array(x, dtype=float).reshape(-1),
-                np.array(z, dtype=float).reshape(-1), np.array(e, dtype=float).reshape(-1),
-                self.p.copy())
+        return self._samples(np.atleast_1d(float(t)), np.asarray(x).reshape(-1, 1), z, e)
+
+    def _samples(self, times, states, z, e) -> tuple:
+        """Samples at ``times`` (states one per column) sharing z, e and p."""
+        return (np.asarray(times, dtype=float).reshape(1, -1), np.array(states, dtype=float),
+                np.array(z, dtype=float).reshape(-1, 1), np.array(e, dtype=float).reshape(-1, 1),
+                self.p.copy().reshape(-1, 1))
 
     # -- variable step with scipy --------------------------------------------------------------
     def _run_scipy(self) -> Trace:
@@ -309,11 +340,12 @@ class Run:
             inside = t_eval[t_eval < t_end]
             if inside.size:
                 states = sol.sol(inside)
-                ev = e
-                for k, t in enumerate(inside):
-                    if self.sys.opaque:
-                        ev = self._opaque_e(t, states[:, k], z, e.copy())
-                    samples.append(self._sample(t, states[:, k], z, ev))
+                if self.sys.opaque:
+                    for k, t in enumerate(inside):
+                        samples.append(self._sample(t, states[:, k], z,
+                                                    self._opaque_e(t, states[:, k], z, e.copy())))
+                else:
+                    samples.append(self._samples(inside, states, z, e))
             t_eval = t_eval[t_eval >= t_end]
             x = sol.y[:, -1]
             if sol.status != 1:
@@ -441,10 +473,10 @@ class Run:
     def _tick_function(self, n_sub: int, h: float) -> ca.Function:
         """One tick of ``n_sub`` RK4 steps followed by the discrete updates due at its end
         (cached on the shared system: building it is the costly part)."""
+        return self.sys.cached(("tick", n_sub, h), lambda: self._build_tick(n_sub, h))
+
+    def _build_tick(self, n_sub: int, h: float) -> ca.Function:
         sys_ = self.sys
-        cache = sys_.__dict__.setdefault("_tick_functions", {})
-        if (n_sub, h) in cache:
-            return cache[(n_sub, h)]
         t, X, Z, P, E = sys_.symbols
         step = self._step_function(False)
         mask = ca.SX.sym("mask", sys_.z.size)
@@ -453,9 +485,7 @@ class Run:
             xk = step(t + j * h, xk, Z, P, E, h)
         znext = ca.Function("zn", [t, X, Z, P, E], [sys_.ZNEXT])(t + n_sub * h, xk, Z, P, E)
         zk = ca.if_else(mask > 0.5, znext, Z) if sys_.z.size else Z
-        cache[(n_sub, h)] = ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask],
-                                        [ca.vertcat(xk, zk)])
-        return cache[(n_sub, h)]
+        return ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask], [ca.vertcat(xk, zk)])
 
     CHUNK = 500  # ticks per mapaccum call: building one grows with the square of its length
 
@@ -469,7 +499,7 @@ class Run:
         e_seq = self._table_sequence(ticks, e0)
         mask_seq = self._mask_sequence(ticks + 1)
         times_seq = self.clock.time(ticks)[None, :]
-        runners = tick_fn.__dict__.setdefault("_runners", {})
+        runners = self.sys.cached(("runners", n_sub), dict)
         xz, parts = np.concatenate([x0, z0]), []
         for start in range(0, n, self.CHUNK):
             m = min(self.CHUNK, n - start)
@@ -492,8 +522,8 @@ class Run:
             bad = int(np.argmax(~np.all(np.isfinite(all_x), axis=0)))
             self._check(self.clock.time(bad), all_x[:, bad], all_z[:, bad], e_all[:, bad])
         sel = self.log_ticks
-        samples = [(np.atleast_1d(self.clock.time(int(k))), all_x[:, k], all_z[:, k],
-                    e_all[:, k], self.p) for k in sel]
+        samples = [(self.clock.time(sel)[None, :], all_x[:, sel], all_z[:, sel], e_all[:, sel],
+                    self.p.reshape(-1, 1))]
         return self._trace(samples, "casadi-rk4", all_x[:, -1], all_z[:, -1])
 
     def _table_sequence(self, ticks: np.ndarray, e0: np.ndarray) -> np.ndarray:
@@ -525,7 +555,7 @@ class Run:
         bounds = self.boundaries
         log_times = self.clock.time(self.log_ticks)
         samples = []
-        cache: dict[tuple, ca.Function] = {}
+        cache = self.sys.cached(("cvodes", self.s.rtol, self.s.atol), dict)
         log = set(self.log_ticks.tolist())
         for i, tick in enumerate(bounds):
             t_a = self.clock.time(int(tick))
@@ -550,8 +580,8 @@ class Run:
                 raise SimulationError(f"between t = {t_a:.6g} s and {t_b:.6g} s CVODES "
                                       f"failed: {exc}") from exc
             path = np.asarray(out["xf"]).reshape(sys_.x.size, -1)
-            for k, t_in in enumerate(inside):
-                samples.append(self._sample(t_in, path[:, k], z, e))
+            if inside.size:
+                samples.append(self._samples(inside, path[:, :inside.size], z, e))
             x = path[:, -1]
             self._check(t_b, x, z, e)
         return self._trace(samples, "cvodes", x, z)

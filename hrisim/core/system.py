@@ -81,7 +81,14 @@ class System:
                 self.y.add((name, port), size)
         self.tables = [n for n, b in self.blocks.items() if isinstance(b, TableSource)]
         self.opaque = [n for n in graph.block_order if isinstance(self.blocks[n], OpaqueBlock)]
+        self.compiled: dict = {}  # solver functions built from this system, reused by runs
         self._build()
+
+    def cached(self, key, build):
+        """``build()`` once per ``key``; later runs of this structure reuse the result."""
+        if key not in self.compiled:
+            self.compiled[key] = build()
+        return self.compiled[key]
 
     # -- numeric defaults -------------------------------------------------------------------
     def x0(self) -> np.ndarray:
