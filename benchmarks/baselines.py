@@ -70,18 +70,20 @@ def casadi_pd_ode(model, Kp, Kd, q_des, friction):
     return x, ca.vertcat(qd, qdd)
 
 
-def casadi_cvodes_run(x, xdot, x0, grid, rtol, atol):
+def casadi_cvodes_runner(x, xdot, grid, rtol, atol):
+    """CVODES over the whole grid, built once: ``run(x0) -> states (len(grid) x nx)``."""
     F = ca.integrator("F", "cvodes", {"x": x, "ode": xdot}, 0.0, list(grid[1:]),
                       {"abstol": atol, "reltol": rtol})
-    return np.vstack([x0, np.asarray(F(x0=x0)["xf"]).T])
+    return lambda x0: np.vstack([x0, np.asarray(F(x0=x0)["xf"]).T])
 
 
-def casadi_rk4_run(x, xdot, x0, h, steps):
+def casadi_rk4_runner(x, xdot, h, steps):
+    """Fixed-step RK4 repeated with ``mapaccum``, built once: ``run(x0) -> states``."""
     f = ca.Function("f", [x], [xdot])
     k1 = f(x)
     k2 = f(x + h / 2 * k1)
     k3 = f(x + h / 2 * k2)
     k4 = f(x + h * k3)
     step = ca.Function("step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    out = step.mapaccum("run", steps)(x0)
-    return np.vstack([x0, np.asarray(out).T])
+    run = step.mapaccum("run", steps)
+    return lambda x0: np.vstack([x0, np.asarray(run(x0)).T])

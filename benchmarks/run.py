@@ -29,13 +29,16 @@ from hrisim.blocks.robot.model import arm_model, symbolic_function  # noqa: E402
 from hrisim.blocks.robot.params import load_robot  # noqa: E402
 
 from hrisim import load  # noqa: E402
+from hrisim.core.fastcall import FastFunction  # noqa: E402
+from hrisim.core.settings import SolverSettings  # noqa: E402
 
 ACCURATE = 1e-5
 MODES = ("cvodes", "casadi-rk4", "scipy", "rk4")
 
 
 def timed(fn, repeats: int):
-    """Median wall time of ``fn()`` over ``repeats`` runs, and its last result."""
+    """Median wall time of ``fn()`` over ``repeats`` runs, and its last result (what is
+    built once, compiled functions and integrators, is built before timing)."""
     times, result = [], None
     for _ in range(repeats):
         start = time.perf_counter()
@@ -49,25 +52,31 @@ def q_error(q, q_ref) -> float:
 
 
 def diagram_case(name: str, variant: str, repeats: int, reference_q=None) -> dict:
-    """hrisim's time in each solver mode on one shipped diagram."""
+    """hrisim's time in each solver mode on one shipped diagram (10 s, 1 ms log)."""
     d = load(ROOT / "diagrams" / f"{name}.yaml", variant)
+    settings = _grid(d.settings)
     if reference_q is None:
-        ref = d.simulate(method="scipy", settings=_tight(d.settings), log=["robot.q"])
+        ref = d.simulate(settings=_tight(settings), log=["robot.q"])
         reference_q = ref["robot.q"]
     rows = {}
     for mode in MODES:
-        seconds, res = timed(lambda m=mode: d.simulate(method=m, log=["robot.q"]), repeats)
+        d.simulate(method=mode, settings=settings, log=["robot.q"])  # build and cache once
+        seconds, res = timed(lambda m=mode: d.simulate(method=m, settings=settings,
+                                                       log=["robot.q"]), repeats)
         err = q_error(res["robot.q"], reference_q)
         rows[f"hrisim {mode}"] = {"s": seconds, "error_rad": err, "accurate": err <= ACCURATE}
     return rows
 
 
-def _tight(settings):
-    from hrisim.core.settings import SolverSettings
+def _grid(settings) -> SolverSettings:
+    """The benchmark's grid: 10 s logged every 1 ms."""
+    return SolverSettings(**{**vars(settings), "t_end": 10.0, "log_step": 1e-3})
 
-    s = SolverSettings(**vars(settings))
-    s.scipy_method, s.rtol, s.atol = "DOP853", 1e-12, 1e-13
-    return s
+
+def _tight(settings) -> SolverSettings:
+    """The reference: scipy's DOP853 at rtol 1e-12."""
+    return SolverSettings(**{**vars(settings), "method": "scipy", "scipy_method": "DOP853",
+                             "rtol": 1e-12, "atol": 1e-13})
 
 
 def joint_pd_case(repeats: int) -> dict:
@@ -84,26 +93,47 @@ def joint_pd_case(repeats: int) -> dict:
     q_des = np.zeros(n)
     friction = float(np.asarray(robot.p["friction"]))
     x0 = np.concatenate([np.asarray(robot.p["q0"]), np.zeros(n)])
-    s = d.settings
+    s = _grid(d.settings)
     grid = np.arange(0, round(s.t_end / s.log_step) + 1) * s.log_step
     x_sym, xdot = baselines.casadi_pd_ode(model, Kp, Kd, q_des, friction)
-    reference = baselines.casadi_cvodes_run(x_sym, xdot, x0, grid, 1e-12, 1e-14)[:, :n]
+    reference = baselines.casadi_cvodes_runner(x_sym, xdot, grid, 1e-12, 1e-14)(x0)[:, :n]
     rows = diagram_case("joint_pd", "tuned", repeats, reference)
     rhs = baselines.numpy_pd_rhs(baselines.numpy_arm(params.lengths, params.masses, params.com,
                                                      params.inertias, params.gravity),
                                  Kp, Kd, q_des, friction)
+    cvodes = baselines.casadi_cvodes_runner(x_sym, xdot, grid, s.rtol, s.atol)
+    rk4 = baselines.casadi_rk4_runner(x_sym, xdot, s.log_step, len(grid) - 1)
     runs = {
         "numpy + solve_ivp RK45": lambda: baselines.scipy_run(rhs, x0, s.t_end, grid,
                                                               s.rtol, s.atol),
-        "CasADi cvodes": lambda: baselines.casadi_cvodes_run(x_sym, xdot, x0, grid,
-                                                             s.rtol, s.atol),
-        "CasADi RK4 mapaccum": lambda: baselines.casadi_rk4_run(x_sym, xdot, x0, s.log_step,
-                                                                len(grid) - 1),
+        "CasADi cvodes": lambda: cvodes(x0),
+        "CasADi RK4 mapaccum": lambda: rk4(x0),
     }
     for label, fn in runs.items():
         seconds, traj = timed(fn, 1 if "numpy" in label else repeats)
         err = q_error(traj[:, :n], reference)
         rows[label] = {"s": seconds, "error_rad": err, "accurate": err <= ACCURATE}
+    return rows
+
+
+def fmu_case(repeats: int) -> dict:
+    """The plant as a co-simulation FMU at a 1 ms step against the native plant, both with
+    fixed-step RK4 at 1 ms in the Python loop (the FMU is exported and cached first)."""
+    path = ROOT / "diagrams" / "joint_pd.yaml"
+    native = load(path, "tuned")
+    fmu = load(path, "tuned", set={"robot.implementation": "fmu", "robot.fmu_step": 1e-3})
+    settings = SolverSettings(**{**vars(_grid(native.settings)), "method": "rk4",
+                                 "step": 1e-3})
+    rows = {}
+    for label, d in (("native plant, rk4 1 ms", native), ("FMU plant (CS 1 ms), rk4", fmu)):
+        d.simulate(settings=settings, log=["robot.q"])
+        seconds, _ = timed(lambda d=d: d.simulate(settings=settings, log=["robot.q"]),
+                           repeats)
+        rows[label] = {"s": seconds, "us per step": 1e6 * seconds / 10_000}
+    native_us = rows["native plant, rk4 1 ms"]["us per step"]
+    fmu_us = rows["FMU plant (CS 1 ms), rk4"]["us per step"]
+    rows["FMU / native per step"] = fmu_us / native_us
+    rows["FMU - native per step (us)"] = fmu_us - native_us
     return rows
 
 
@@ -130,47 +160,35 @@ def memory_case() -> dict:
 
 
 def scale_case(sizes=(3, 7, 15, 30), repeats: int = 200) -> dict:
-    """Model build time and per-call cost of forward dynamics and of one RK4 step."""
+    """Model build time and per-call cost of forward dynamics and of one RK4 step, for
+    planar arms of n links (called through the buffer interface: the evaluation dominates)."""
+    return {f"n = {n}": _scale_row(n, repeats) for n in sizes}
+
+
+def _scale_row(n: int, repeats: int) -> dict:
     import casadi as ca
 
-    rows = {}
-    for n in sizes:
-        model = arm_model(load_robot(f"planar{n}"))
-        start = time.perf_counter()
-        fd = symbolic_function(n, "fd")
-        build = time.perf_counter() - start
-        q, qd, tau = (np.random.default_rng(n).normal(size=n) for _ in range(3))
-        theta = model.theta
-        buffer_fd, run_fd = _buffer_call(fd, [q, qd, tau, theta])
-        x = ca.SX.sym("x", 2 * n)
-        f = ca.Function("f", [x], [ca.vertcat(x[n:], fd(x[:n], x[n:], 0, theta))])
-        h = 1e-3
-        k1 = f(x)
-        k2 = f(x + h / 2 * k1)
-        k3 = f(x + h / 2 * k2)
-        k4 = f(x + h * k3)
-        step = ca.Function("step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        buffer_step, run_step = _buffer_call(step, [np.concatenate([q, qd])])
-        fd_s, _ = timed(lambda f=run_fd: [f() for _ in range(repeats)], 3)
-        step_s, _ = timed(lambda f=run_step: [f() for _ in range(repeats)], 3)
-        row = {"build fd (s)": build, "fd instructions": fd.n_instructions(),
-               "fd call (us)": 1e6 * fd_s / repeats, "RK4 step (us)": 1e6 * step_s / repeats}
-        row.update(_pinocchio(n, model, q, qd, tau, repeats))
-        rows[f"n = {n}"] = row
-        del buffer_fd, buffer_step
-    return rows
-
-
-def _buffer_call(f, args):
-    """A CasADi function called through its buffer interface (no conversion overhead)."""
-    buf, run = f.buffer()
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in args]
-    for i, a in enumerate(arrays):
-        buf.set_arg(i, memoryview(a))
-    out = [np.zeros(f.size1_out(i) * f.size2_out(i)) for i in range(f.n_out())]
-    for i, o in enumerate(out):
-        buf.set_res(i, memoryview(o))
-    return (buf, arrays, out), run
+    model = arm_model(load_robot(f"planar{n}"))
+    start = time.perf_counter()
+    fd = symbolic_function(n, "fd")
+    build = time.perf_counter() - start
+    q, qd, tau = (np.random.default_rng(n + i).normal(size=n) for i in range(3))
+    theta = model.theta
+    x = ca.SX.sym("x", 2 * n)
+    f = ca.Function("f", [x], [ca.vertcat(x[n:], fd(x[:n], x[n:], 0, theta))])
+    h = 1e-3
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    step = FastFunction(ca.Function("step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]))
+    fast_fd, x0 = FastFunction(fd), np.concatenate([q, qd])
+    fd_s, _ = timed(lambda: [fast_fd(q, qd, tau, theta) for _ in range(repeats)], 3)
+    step_s, _ = timed(lambda: [step(x0) for _ in range(repeats)], 3)
+    row = {"build fd (s)": build, "fd instructions": fd.n_instructions(),
+           "fd call (us)": 1e6 * fd_s / repeats, "RK4 step (us)": 1e6 * step_s / repeats}
+    row.update(_pinocchio(n, model, q, qd, tau, repeats))
+    return row
 
 
 def _pinocchio(n, model, q, qd, tau, repeats) -> dict:
@@ -247,6 +265,7 @@ def main(argv=None) -> int:
     for name, variant in (("nullspace", "avoidance"), ("collision", "noise_KI10")):
         results[f"{name} --variant {variant} (10 s, 1 ms log)"] = diagram_case(name, variant,
                                                                                 repeats)
+    results["FMU plant (joint_pd tuned, 10 s)"] = fmu_case(repeats)
     results["model build"] = build_case()
     results["whole process"] = process_case()
     if not args.quick:

@@ -251,7 +251,12 @@ class Run:
                             for b in samples], axis=1) for i in range(5))
         same_p = all(np.array_equal(b[4], samples[0][4]) for b in samples)
         f_log, columns = self._log_function()
-        y = np.asarray(f_log.map(n)(t, xs, zs, samples[0][4] if same_p else ps, es)).T
+        if same_p:  # p enters once instead of once per sample
+            mapped = self.sys.cached(("log map", tuple(columns), n),
+                                     lambda: f_log.map("logged_map", "serial", n, [3], []))
+            y = np.asarray(mapped(t, xs, zs, samples[0][4], es)).T
+        else:
+            y = np.asarray(f_log.map(n)(t, xs, zs, ps, es)).T
         if not np.all(np.isfinite(y)):
             k = int(np.argmax(~np.all(np.isfinite(y), axis=1)))
             self.p = ps[:, k]
