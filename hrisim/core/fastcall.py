@@ -17,7 +17,8 @@ class FastFunction:
     """
 
     def __init__(self, f: ca.Function):
-        symbols = [ca.SX.sym(f.name_in(i), f.size1_in(i), f.size2_in(i))
+        kind = ca.SX if f.is_a("SXFunction") else ca.MX  # e.g. an integrator needs MX
+        symbols = [kind.sym(f.name_in(i), f.size1_in(i), f.size2_in(i))
                    for i in range(f.n_in())]
         outputs = f.call(symbols)
         self.f = ca.Function(f.name(), symbols, [ca.densify(o) for o in outputs])

@@ -92,8 +92,9 @@ class Run:
             times.append(s.step)
         self.clock = Clock(times)
         self.end_tick = self.clock.ticks(s.t_end)
-        self.log_ticks = np.union1d(self.clock.hits(s.log_step, 0.0, self.end_tick),
-                                    [self.end_tick])
+        self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
+        if not self.log_ticks.size or self.log_ticks[-1] != self.end_tick:
+            self.log_ticks = np.append(self.log_ticks, self.end_tick)  # the final instant
         self.hit_ticks = {n: self.clock.hits(sm.period, sm.offset, self.end_tick)
                           for n, sm in self.sampled.items()}
         boundaries = {0, self.end_tick, *(self.clock.ticks(t) for t in events)}
@@ -251,12 +252,15 @@ class Run:
                             for b in samples], axis=1) for i in range(5))
         same_p = all(np.array_equal(b[4], samples[0][4]) for b in samples)
         f_log, columns = self._log_function()
-        if same_p:  # p enters once instead of once per sample
+        linear = self._linear_log(f_log, columns) if same_p else None
+        if linear is not None:  # outputs linear in the state alone (q, qdot): y = A(p) x
+            y = (linear(samples[0][4]).full() @ xs).T
+        elif same_p:  # p enters once instead of once per sample
             mapped = self.sys.cached(("log map", tuple(columns), n),
                                      lambda: f_log.map("logged_map", "serial", n, [3], []))
-            y = np.asarray(mapped(t, xs, zs, samples[0][4], es)).T
+            y = mapped(t, xs, zs, samples[0][4], es).full().T
         else:
-            y = np.asarray(f_log.map(n)(t, xs, zs, ps, es)).T
+            y = f_log.map(n)(t, xs, zs, ps, es).full().T
         if not np.all(np.isfinite(y)):
             k = int(np.argmax(~np.all(np.isfinite(y), axis=1)))
             self.p = ps[:, k]
@@ -280,13 +284,28 @@ class Run:
 
         return self.sys.cached(("log", tuple(keys)), build), columns
 
+    def _linear_log(self, f_log: ca.Function, columns: dict):
+        """``A(p)`` when the logged outputs are linear in x and depend on nothing else but p
+        (logging states costs a matrix product then), else None."""
+        def build():
+            t, X, Z, P, E = self.sys.symbols
+            y = f_log(t, X, Z, P, E)
+            others = ca.vertcat(t, Z, E)
+            if ca.depends_on(y, others) or not ca.is_linear(y, X) or \
+                    ca.depends_on(ca.substitute(y, X, ca.DM.zeros(X.shape)), P):
+                return None
+            return ca.Function("logged_matrix", [P], [ca.densify(ca.jacobian(y, X))])
+
+        return self.sys.cached(("log matrix", tuple(columns)), build)
+
     def _sample(self, t, x, z, e) -> tuple:
         """A copy of everything the outputs at ``t`` depend on (events may change p)."""
-        return self._samples(np.atleast_1d(float(t)), np.asarray(x).reshape(-1, 1), z, e)
+        return self._samples(np.atleast_1d(float(t)), np.array(x, dtype=float).reshape(-1, 1),
+                             z, e)
 
     def _samples(self, times, states, z, e) -> tuple:
         """Samples at ``times`` (states one per column) sharing z, e and p."""
-        return (np.asarray(times, dtype=float).reshape(1, -1), np.array(states, dtype=float),
+        return (np.asarray(times, dtype=float).reshape(1, -1), np.asarray(states, dtype=float),
                 np.array(z, dtype=float).reshape(-1, 1), np.array(e, dtype=float).reshape(-1, 1),
                 self.p.copy().reshape(-1, 1))
 
@@ -511,8 +530,8 @@ class Run:
             if m not in runners:
                 runners[m] = tick_fn.mapaccum(f"run{m}", m)
             block = slice(start, start + m)
-            out = np.asarray(runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
-                                        mask_seq[:, block]))
+            out = runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
+                             mask_seq[:, block]).full()
             parts.append(out)
             xz = out[:, -1]
             if not np.all(np.isfinite(xz)):
@@ -574,9 +593,12 @@ class Run:
             inside = log_times[(log_times > t_a) & (log_times < t_b)]
             grid = tuple(np.round((inside - t_a) / (t_b - t_a), 15).tolist()) + (1.0,)
             if grid not in cache:
-                cache[grid] = ca.integrator("segment", "cvodes", dae, 0.0, list(grid), opts)
+                F = ca.integrator("segment", "cvodes", dae, 0.0, list(grid), opts)
+                x0, p = ca.MX.sym("x0", X.shape[0]), ca.MX.sym("p", F.size1_in("p"))
+                cache[grid] = FastFunction(ca.Function("segment", [x0, p],
+                                                       [F(x0=x0, p=p)["xf"]]))
             try:
-                out = cache[grid](x0=x, p=np.concatenate([[t_a, t_b - t_a], z, self.p, e]))
+                out = cache[grid](x, np.concatenate([[t_a, t_b - t_a], z, self.p, e]))
             except RuntimeError as exc:
                 # Locate the failure: scipy integrates the same segment and names the block.
                 from scipy.integrate import solve_ivp
@@ -584,7 +606,7 @@ class Run:
                 self._scipy_segment(solve_ivp, t_a, t_b, x, z, e, np.zeros(0), [])
                 raise SimulationError(f"between t = {t_a:.6g} s and {t_b:.6g} s CVODES "
                                       f"failed: {exc}") from exc
-            path = np.asarray(out["xf"]).reshape(sys_.x.size, -1)
+            path = out.reshape(sys_.x.size, -1, order="F")
             if inside.size:
                 samples.append(self._samples(inside, path[:, :inside.size], z, e))
             x = path[:, -1]
