@@ -1,6 +1,5 @@
 """The Fmu block and the plant FMU: validation, equations, closed-loop runs, errors, cache, CLI."""
 
-import inspect
 import math
 import os
 import shutil
@@ -26,7 +25,6 @@ from hrisim.core.block import ParamError
 from hrisim.core.diagram import load
 from hrisim.core.errors import DiagramError
 from hrisim.core.settings import SolverSettings
-from hrisim.core.simulate import Run
 from hrisim.testing import derivative, evaluate, make_block
 
 pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "gcc")) is None,
@@ -107,83 +105,6 @@ def sampled_reference(folder, hold_input=True) -> Path:
 
 
 # -- the engine calls that Model Exchange needs ------------------------------------------------
-ENGINE_PASSES_STATES = "set_state_numeric" in inspect.getsource(Run)
-
-
-def _stateful(run):
-    return [n for n in run.sys.opaque if run.sys.blocks[n].d.x0.size]
-
-
-def _inputs(run, name, t, x, z, e):
-    block = run.sys.blocks[name]
-    if not block.d.inputs:
-        return {}
-    u = np.asarray(run.sys.opaque_inputs[name](t, x, z, run.p, e)).reshape(-1)
-    return run.sys.split_inputs(name, u)
-
-
-@pytest.fixture
-def engine_with_opaque_states(monkeypatch):
-    """Run, extended as the Fmu block's Model Exchange expects of the engine.
-
-    ``_opaque_e`` hands every opaque block with continuous states its part of x before
-    computing outputs, then fills its ``__xdot__`` slot from ``derivative_numeric`` with
-    the inputs computed from the finished e; output rows and sample instants first bring
-    those outputs to the state at hand; and the fixed-step methods evaluate them at every
-    stage rather than holding them over the step.
-    """
-    if ENGINE_PASSES_STATES:
-        return
-    opaque_e, y, instant = Run._opaque_e, Run._y, Run._instant
-    step_function = Run._step_function
-
-    def _opaque_e(self, t, x, z, e):
-        stateful = _stateful(self)
-        for name in stateful:
-            self.sys.blocks[name].set_state_numeric(t, x[self.sys.x.slots[name].slice])
-        e = opaque_e(self, t, x, z, e)
-        for name in stateful:
-            xdot = self.sys.blocks[name].derivative_numeric(t, _inputs(self, name, t, x, z, e))
-            e[self.sys.e.slots[(name, "__xdot__")].slice] = xdot
-        return e
-
-    def _y(self, t, x, z, e):
-        if _stateful(self):
-            e = self._opaque_e(t, x, z, e.copy())
-        return y(self, t, x, z, e)
-
-    def _instant(self, tick, x, z, e):
-        if _stateful(self):
-            e = self._opaque_e(self.clock.time(tick), x, z, e.copy())
-        return instant(self, tick, x, z, e)
-
-    def _step_function(self, euler):
-        compiled = step_function(self, euler)
-        if not _stateful(self):
-            return compiled
-
-        def step(t, x, z, p, e, h):
-            def f(ts, xs):
-                ev = self._opaque_e(ts, xs, z, np.array(e, dtype=float))
-                return np.asarray(self.f_xdot(ts, xs, z, p, ev)).reshape(-1)
-
-            x = np.asarray(x, dtype=float).reshape(-1)
-            if euler:
-                return x + h * f(t, x)
-            k1 = f(t, x)
-            k2 = f(t + h / 2, x + h / 2 * k1)
-            k3 = f(t + h / 2, x + h / 2 * k2)
-            k4 = f(t + h * (1 - 1e-9), x + h * k3)  # as the compiled step
-            return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-        return step
-
-    monkeypatch.setattr(Run, "_opaque_e", _opaque_e)
-    monkeypatch.setattr(Run, "_step_function", _step_function)
-    monkeypatch.setattr(Run, "_y", _y)
-    monkeypatch.setattr(Run, "_instant", _instant)
-
-
 # -- the plant FMU -----------------------------------------------------------------------------
 def test_plant_fmu_validates_with_no_problems(plant_fmu):
     assert validate_fmu(str(plant_fmu)) == []
@@ -258,7 +179,7 @@ def test_cs_plant_matches_native_with_the_same_exchange(tmp_path):
           f"{np.max(np.abs(measured_only['robot.q'] - q_fmu)):.2e} rad")
 
 
-def test_me_plant_matches_native(engine_with_opaque_states):
+def test_me_plant_matches_native():
     settings = SolverSettings(method="scipy", scipy_method="DOP853", rtol=1e-10, atol=1e-12,
                               t_end=3, log_step=0.01)
     me = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu",
@@ -275,21 +196,13 @@ def test_me_plant_matches_native(engine_with_opaque_states):
     assert np.max(np.abs(native["robot.x"] - q_me["robot.x"])) < 1e-6
 
 
-def test_me_plant_with_fixed_step_rk4_matches_native_rk4(engine_with_opaque_states):
+def test_me_plant_with_fixed_step_rk4_matches_native_rk4():
     me = load(JOINT_PD, "tuned", set={"robot.implementation": "fmu",
                                       "robot.fmu_interface": "me"})
     q_me = me.simulate(method="rk4", step="1 ms", t_end=1, log=["robot.q"])["robot.q"]
     q_native = load(JOINT_PD, "tuned").simulate(method="rk4", step="1 ms", t_end=1,
                                                 log=["robot.q"])["robot.q"]
     assert np.max(np.abs(q_me - q_native)) < 1e-12
-
-
-@pytest.mark.skipif(ENGINE_PASSES_STATES, reason="the engine integrates opaque states")
-def test_me_without_engine_support_says_so(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, interface="me"))
-    with pytest.raises(ParamError, match="does not pass the states") as info:
-        d.simulate(method="scipy")
-    assert info.value.fix == "use interface: cs"
 
 
 def test_native_implementation_is_unchanged():
