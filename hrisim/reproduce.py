@@ -138,8 +138,17 @@ def merits(fig: Figure, d, res) -> dict:
         out["final_x_m"] = x[-1].round(4).tolist()
         out["final_error_mm"] = float(1e3 * np.linalg.norm(err[-1]))
     if fig.kind in ("cartesian", "nullspace"):
-        out["min_m_kin"] = float(np.min(res["robot.m_kin"]))
-        out["final_m_kin"] = float(res["robot.m_kin"][-1, 0])
+        m_kin = res["robot.m_kin"][:, 0]
+        out["initial_m_kin"] = float(m_kin[0])
+        out["min_m_kin"] = float(np.min(m_kin))
+        out["final_m_kin"] = float(m_kin[-1])
+    if fig.kind == "nullspace":
+        alpha = float(np.asarray(d.blocks["nullspace"].p["alpha"]))
+        above = np.nonzero(m_kin > alpha)[0]
+        if above.size:  # the lowest point once the arm has first left the region m_kin <= alpha
+            k = int(np.argmin(m_kin[above[0]:])) + above[0]
+            out["min_m_kin_after_leaving_alpha"] = float(m_kin[k])
+            out["time_of_that_minimum_s"] = float(t[k])
     if fig.kind == "observer":
         out.update(_observer_merits(d, res))
     return {k: v for k, v in out.items() if v is not None}
@@ -214,14 +223,15 @@ def _draw(fig: Figure, d, res, out_dir: Path) -> str:
 def _observations(fig: Figure, m: dict) -> list[str]:
     """What the run shows next to what the report says, including disagreements."""
     notes = []
-    if fig.number == "15" and "min_m_kin" in m:
-        if m["min_m_kin"] < 0.08:
-            notes.append(f"m_kin dips to {m['min_m_kin']:.4f}, below alpha = 0.08, before the "
-                         "avoidance pushes it back: the arm does not stay clear of alpha.")
-        else:
-            notes.append("m_kin stays above alpha = 0.08 throughout.")
-    if fig.number == "14" and "final_m_kin" in m:
-        notes.append(f"final m_kin = {m['final_m_kin']:.2e}")
+    if fig.kind == "nullspace":
+        notes.append(f"m_kin starts at {m['initial_m_kin']:.4f} (q_i itself), reaches a minimum "
+                     f"of {m['min_m_kin']:.2e} and ends at {m['final_m_kin']:.4f}")
+        low = m.get("min_m_kin_after_leaving_alpha")
+        if fig.number == "15" and low is not None and low <= 0.08:
+            notes.append(f"the report says the arm moves away once m_kin goes below 0.08; here "
+                         f"q_i already starts inside that region, and after leaving it m_kin "
+                         f"dips back to {low:.4f} at t = {m['time_of_that_minimum_s']:.2f} s "
+                         "before settling above alpha: the arm does not stay clear of alpha")
     if fig.kind == "cartesian" and "axis_overshoot_mm" in m:
         notes.append(f"the TCP passes the target by {m['axis_overshoot_mm']} mm in x and y "
                      f"({m['overshoot_%']:.1f} % along the initial error)")
