@@ -1,14 +1,16 @@
-"""``hrisim fmu``: export the planar arm plant as an FMU, and check FMUs.
+"""``hrisim fmu``: export the planar arm plant or a diagram as an FMU, and check FMUs.
 
 The group is added to the ``hrisim`` command line with ``main.add_command(fmu)``.
 """
 
 from __future__ import annotations
 
+import pathlib
 import re
 import sys
 
 import click
+import yaml
 
 EXIT_INVALID = 2
 
@@ -30,30 +32,87 @@ def _quantity(text: str, unit: str, option: str):
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 def fmu():
-    """Export the arm plant as an FMI 2.0 FMU; check FMU files."""
+    """Export the arm plant or a diagram as an FMI 2.0 FMU; check FMU files."""
+
+
+def _is_diagram(source: str) -> bool:
+    """Whether SOURCE is a diagram file: a YAML file whose top-level mapping has ``blocks``."""
+    path = pathlib.Path(source)
+    if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
+        return False
+    text = path.read_text(errors="replace")
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:  # let the diagram loader report where
+        return re.search(r"^blocks\s*:", text, re.MULTILINE) is not None
+    return isinstance(data, dict) and "blocks" in data
 
 
 @fmu.command()
 @click.argument("source")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="the .fmu file to write")
-@click.option("--friction", default="0", show_default=True,
-              help="viscous joint friction in N*m*s/rad (one value, or '[f1, f2, f3]')")
-@click.option("--q0", default="0", show_default=True,
-              help="initial joint angles in rad, or with a unit: '[-60, -30, 20] deg'")
-@click.option("--qdot0", default="0", show_default=True, help="initial joint rates in rad/s")
+@click.option("--friction", help="robot: viscous joint friction in N*m*s/rad (one value, or "
+              "'[f1, f2, f3]')  [default: 0]")
+@click.option("--q0", help="robot: initial joint angles in rad, or with a unit: "
+              "'[-60, -30, 20] deg'  [default: 0]")
+@click.option("--qdot0", help="robot: initial joint rates in rad/s  [default: 0]")
 @click.option("--step", default="1 ms", show_default=True,
               help="internal RK4 step of the co-simulation interface")
-def export(source, output, friction, q0, qdot0, step):
-    """Export the plant of robot SOURCE (planar3, planarN or a robot YAML file) as OUTPUT.
+@click.option("--variant", "-v", help="diagram: name of one of the diagram's variants")
+@click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=VALUE",
+              help="diagram: override a parameter (repeatable)")
+@click.option("--input", "--input-port", "inputs", multiple=True, metavar="BLOCK.PORT",
+              help="diagram: an input port that becomes an additive FMU input (repeatable; "
+              "default: the diagram's exported inputs)")
+@click.option("--output-port", "--out-port", "outputs", multiple=True, metavar="BLOCK.PORT",
+              help="diagram: an output port that becomes FMU outputs (repeatable; default: "
+              "the exported outputs, else the logged signals)")
+def export(source, output, friction, q0, qdot0, step, variant, sets, inputs, outputs):
+    """Export the plant of robot SOURCE, or the diagram file SOURCE, as the FMU OUTPUT.
 
-    The FMU has Model Exchange and Co-Simulation, states q and qdot, inputs tau and
-    tau_ext, outputs q, qdot, x, xdot, m_kin and w, and the robot parameters and the
-    friction as tunable parameters.
+    For a robot (planar3, planarN or a robot YAML file) the FMU has states q and qdot,
+    inputs tau and tau_ext, outputs q, qdot, x, xdot, m_kin and w, and the robot
+    parameters and the friction as tunable parameters.
+
+    For a diagram (a YAML file with 'blocks:'; all blocks continuous and symbolic) the FMU
+    integrates the whole diagram: its states, the inputs given by --input (added to what
+    drives those ports), the outputs given by --output-port, and every tunable block
+    parameter, e.g. 'pd.Kp[1,1]'.  Both have Model Exchange and Co-Simulation.
     """
+    cs_step = _quantity(step, "s", "--step")
+    if cs_step.size != 1 or not float(cs_step) > 0:
+        _fail(f"--step {step}: give one positive step, e.g. '1 ms'")
+    if _is_diagram(source):
+        plant_only = [name for name, value in (("--friction", friction), ("--q0", q0),
+                                               ("--qdot0", qdot0)) if value is not None]
+        if plant_only:
+            _fail(f"{plant_only[0]} applies to robot plants; for the diagram {source} set the "
+                  "block parameter instead, e.g. --set robot.friction=0.5")
+        spec = _diagram_spec(source, variant, sets, inputs, outputs, float(cs_step))
+        detail = (f"{len(spec.state_names)} states, {len(spec.input_names)} inputs, "
+                  f"{len(spec.output_names)} outputs, {len(spec.parameter_names)} parameters")
+    else:
+        diagram_only = [name for name, value in (("--variant", variant), ("--set", sets),
+                                                 ("--input", inputs),
+                                                 ("--output-port", outputs)) if value]
+        if diagram_only:
+            _fail(f"{diagram_only[0]} applies to diagram files; {source} is not one "
+                  "(a .yaml file whose top level has 'blocks:')")
+        spec, n = _plant_spec(source, friction, q0, qdot0, float(cs_step))
+        detail = f"{n} joints"
+    from .export import export_fmu
+
+    try:
+        path = export_fmu(spec, output)
+    except RuntimeError as exc:
+        _fail(str(exc), 1)
+    click.echo(f"{path}: {spec.model_name}, {detail}, {path.stat().st_size / 1024:.1f} KB")
+
+
+def _plant_spec(source, friction, q0, qdot0, cs_step):
     from hrisim.blocks.robot.params import load_robot
 
-    from .export import export_fmu
     from .plant import plant_fmu_spec
 
     try:
@@ -61,23 +120,31 @@ def export(source, output, friction, q0, qdot0, step):
     except ValueError as exc:
         _fail(str(exc))
     values = {
-        "friction": _quantity(friction, "N*m*s/rad", "--friction"),
-        "q0": _quantity(q0, "rad", "--q0"),
-        "qdot0": _quantity(qdot0, "rad/s", "--qdot0"),
+        "friction": _quantity(friction or "0", "N*m*s/rad", "--friction"),
+        "q0": _quantity(q0 or "0", "rad", "--q0"),
+        "qdot0": _quantity(qdot0 or "0", "rad/s", "--qdot0"),
     }
-    cs_step = _quantity(step, "s", "--step")
-    if cs_step.size != 1 or not float(cs_step) > 0:
-        _fail(f"--step {step}: give one positive step, e.g. '1 ms'")
     try:
-        spec = plant_fmu_spec(params, cs_step=float(cs_step), **values)
+        return plant_fmu_spec(params, cs_step=cs_step, **values), params.n
     except ValueError as exc:
         _fail(str(exc))
+
+
+def _diagram_spec(source, variant, sets, inputs, outputs, cs_step):
+    from hrisim.core.diagram import load
+    from hrisim.core.errors import DiagramError
+
+    from .diagram import diagram_fmu_spec
+
     try:
-        path = export_fmu(spec, output)
-    except RuntimeError as exc:
-        _fail(str(exc), 1)
-    click.echo(f"{path}: {spec.model_name}, {params.n} joints, "
-               f"{path.stat().st_size / 1024:.1f} KB")
+        diagram = load(source, variant, list(sets))
+    except DiagramError as exc:
+        _fail("\n" + str(exc) if "\n" in str(exc) else str(exc))
+    try:
+        return diagram_fmu_spec(diagram, list(inputs) if inputs else None,
+                                list(outputs) if outputs else None, cs_step)
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 @fmu.command()

@@ -1,0 +1,303 @@
+"""A whole diagram whose blocks are all symbolic as an FMU model (closed loops included).
+
+The fused CasADi expressions of the diagram (:class:`hrisim.core.system.System`) become the
+FMU's ``ode`` and ``output`` functions:
+
+* **States**: every continuous state, named ``block.x[1..n]``, or after the block's own
+  ``state_names()`` with 1-based indices (``robot.q[1]``, ``robot.qdot[1]``).  When the
+  diagram depends on time (``Step``, ``Ramp``, ``Sine`` sources) or has no continuous state,
+  one more state ``clock`` with ``der(clock) = 1`` and start 0 stands for the diagram time,
+  so the model is autonomous: ``clock`` counts from 0 at the start of the FMU run, whatever
+  the start time of the importer.
+* **Inputs**: the diagram's exported input ports (``ports: inputs:``), or the input ports
+  given as ``block.port``.  Each input is *added* to what drives its port: a wired port gets
+  ``signal + input``, an unconnected port ``default + input`` (an additive perturbation,
+  like the analysis points of :func:`hrisim.core.linearize.linearize`); start value 0, so
+  the FMU at rest reproduces the diagram.  An exported input that fans out to several
+  block inputs drives them all.  FMI names: ``<exported name>[i]`` or ``block.port[i]``.
+* **Outputs**: the exported output ports (``ports: outputs:``), the output ports given as
+  ``block.port``, or else the diagram's ``log`` signals; named like the inputs.  An output
+  equal to a state is exposed as that state variable (``robot.q[1]``).
+* **Parameters**: every tunable parameter of every block (``block.param``, or
+  ``block.param[i]`` for vectors and ``block.param[i,j]`` for matrices, 1-based), start
+  values from the diagram with its variant and overrides.  Disabled blocks stay disabled
+  (their outputs and state derivatives are zero).
+
+Indices are 1-based in all FMI names (hrisim's own signal selections are 0-based).  Diagrams
+with discrete states (sampled blocks), table sources (noise) or opaque blocks (FMUs, Python
+functions) cannot be written as one ODE and are refused, as are events that change
+parameters; ``stop`` events are run settings and are not part of the model.  Jumps of time
+sources (a ``Step``) are not announced as FMI time events: a co-simulation step or an
+integrator of the importer has to resolve them.
+"""
+
+from __future__ import annotations
+
+import re
+
+import casadi as ca
+import numpy as np
+
+from hrisim.core.errors import did_you_mean
+from hrisim.core.loader import inner_output
+from hrisim.core.system import System
+from hrisim.core.wiring import Endpoint, parse_signal
+
+from .spec import _NAME, FmuModelSpec
+
+CLOCK_NAME = "clock"
+"""Name of the state that integrates the diagram time when the model depends on it."""
+
+_INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+def _element_names(base: str, size: int) -> list[str]:
+    return [base] if size == 1 else [f"{base}[{i}]" for i in range(1, size + 1)]
+
+
+def _parameter_names(block: str, key: str, value: np.ndarray) -> list[str]:
+    base = f"{block}.{key}"
+    if value.size == 1:
+        return [base]
+    if value.ndim == 2:  # column-major, as in the parameter vector of the system
+        rows, cols = value.shape
+        return [f"{base}[{i + 1},{j + 1}]" for j in range(cols) for i in range(rows)]
+    return [f"{base}[{i}]" for i in range(1, value.size + 1)]
+
+
+def _own_state_names(block, size: int) -> list[str] | None:
+    """The block's ``state_names()`` with 1-based indices, or None when unusable."""
+    own = getattr(block, "state_names", None)
+    names = list(own()) if own else []
+    if len(names) != size:
+        return None
+    out = []
+    for name in names:
+        match = _INDEXED.match(name)
+        name = f"{match[1]}[{int(match[2]) + 1}]" if match else name
+        if not _NAME.fullmatch(f"{block.name}.{name}"):
+            return None
+        out.append(f"{block.name}.{name}")
+    return out if len(set(out)) == len(out) else None
+
+
+def _refuse_unsupported(diagram, system: System) -> None:
+    kinds = [(list(system.z.slots), "has discrete states (it is sampled)"),
+             (system.tables, "is a table source (sampled random values)"),
+             (system.opaque, "is evaluated outside CasADi (an FMU or Python function)")]
+    for names, reason in kinds:
+        if names:
+            block = diagram.blocks[names[0]]
+            raise ValueError(
+                f"cannot export the diagram as an FMU: block '{names[0]}' "
+                f"({block.type_name}) {reason}; only diagrams of continuous symbolic blocks "
+                "can be written as one ODE")
+    for event in diagram.events:
+        action = event.get("action", "stop") if isinstance(event, dict) else "stop"
+        if action != "stop":
+            name = event.get("name", event.get("signal"))
+            raise ValueError(f"cannot export the diagram as an FMU: event '{name}' changes "
+                             "parameters during the run")
+
+
+def _input_ends(diagram, end: Endpoint, depth: int = 0) -> list[Endpoint]:
+    """Follow exported inputs (of the diagram: block "") down to block input ports."""
+    ends = diagram.loaded.exports_in.get(f"{end.block}.{end.port}" if end.block else end.port)
+    if ends is None or depth > 100:
+        return [end]
+    return [e for inner in ends for e in _input_ends(diagram, inner, depth + 1)]
+
+
+def _block_inputs(diagram, ends: list[Endpoint], label: str) -> list[tuple[str, str]]:
+    ports = []
+    for end in ends:
+        block = diagram.blocks.get(end.block)
+        if block is None or end.port not in block.d.inputs:
+            names = [f"{b}.{p}" for b, blk in diagram.blocks.items() for p in blk.d.inputs]
+            raise ValueError(f"FMU input {label}: '{end.block}.{end.port}' is not an input "
+                             f"port of a block; {did_you_mean(f'{end.block}.{end.port}', names)}")
+        ports.append((end.block, end.port))
+    return ports
+
+
+def _inputs(diagram, inputs) -> list[tuple[str, list[tuple[str, str]]]]:
+    """``(FMI base name, block input ports)`` of every FMU input."""
+    if inputs is None:
+        exported = (diagram.loaded.data.get("ports") or {}).get("inputs") or {}
+        return [(str(name), _block_inputs(diagram, _input_ends(diagram, Endpoint("", str(name))),
+                                          f"'{name}'"))
+                for name in exported]
+    out = []
+    for text in inputs:
+        end = parse_signal(text)
+        if end.index is not None:
+            raise ValueError(f"FMU input '{text}': give a whole input port, without an index")
+        out.append((f"{end.block}.{end.port}",
+                    _block_inputs(diagram, _input_ends(diagram, end), f"'{text}'")))
+    return out
+
+
+def _outputs(diagram, outputs) -> list[tuple[str, tuple[str, str], list[int]]]:
+    """``(FMI base name, (block, port), element indices)`` of every FMU output."""
+    if outputs is None:
+        exported = (diagram.loaded.data.get("ports") or {}).get("outputs") or {}
+        if exported:
+            out = []
+            for name in exported:
+                end = inner_output(diagram.loaded, diagram.loaded.exports_out[str(name)])
+                try:
+                    key = diagram.resolve_signal(f"{end.block}.{end.port}")
+                except KeyError as exc:
+                    raise ValueError(f"FMU output '{name}': {exc.args[0]}") from None
+                out.append((str(name), key, list(range(diagram.blocks[key[0]].out_size[key[1]]))))
+            return out
+        outputs = diagram.log
+    out = []
+    for text in outputs:
+        end = parse_signal(text)
+        try:
+            key = diagram.resolve_signal(f"{end.block}.{end.port}")
+        except KeyError as exc:
+            raise ValueError(f"FMU output '{text}': {exc.args[0]}") from None
+        out.append((f"{end.block}.{end.port}", key,
+                    end.indices(diagram.blocks[key[0]].out_size[key[1]])))
+    return out
+
+
+def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
+                     model_name: str | None = None) -> FmuModelSpec:
+    """The FMU model of a loaded diagram whose blocks are all continuous and symbolic.
+
+    Parameters
+    ----------
+    diagram : hrisim.core.diagram.Diagram
+        The loaded diagram (its variant and overrides give the start values).
+    inputs : list of str, optional
+        Input ports ``block.port`` (or exported subsystem inputs ``sub.port``) that become
+        additive FMU inputs; default: the diagram's exported inputs (``ports: inputs:``).
+    outputs : list of str, optional
+        Output ports ``block.port`` (an index selects elements, 0-based as in hrisim);
+        default: the exported outputs (``ports: outputs:``), else the ``log`` signals.
+    cs_step : float
+        Internal RK4 step of the co-simulation interface (s).
+    model_name : str, optional
+        Default: the diagram file's name, with the variant (``joint_pd_tuned``).
+
+    Returns
+    -------
+    FmuModelSpec
+        See the module documentation for the variables.
+
+    Raises
+    ------
+    ValueError
+        If a block is sampled, a table source or opaque (the message names it), an event
+        changes parameters, or an input or output does not name a port.
+    """
+    _refuse_unsupported(diagram, diagram.system)
+    fmu_inputs = _inputs(diagram, inputs)
+    fmu_outputs = _outputs(diagram, outputs)
+    perturbed = [port for _, ports in fmu_inputs for port in ports]
+    repeated = sorted({f"{b}.{p}" for b, p in perturbed if perturbed.count((b, p)) > 1})
+    if repeated:
+        raise ValueError(f"input port(s) {repeated} are driven by more than one FMU input")
+
+    system = System(diagram.graph, set(), diagram.loaded.places, tuple(perturbed))
+    system.blocks = diagram.blocks
+    system.disabled = set(diagram.disabled)
+    t, X, _, P, _ = system.symbols
+    p_all = system.p0()
+
+    # FMU parameters: the tunable entries of P; the enable flags are fixed at their values
+    p_names, p_index, units = [], [], {}
+    for (block, key), slot in system.p.slots.items():
+        if key == "__enabled__":
+            continue
+        p_names += _parameter_names(block, key, diagram.blocks[block].tunables()[key])
+        p_index += range(slot.start, slot.start + slot.size)
+        spec = diagram.blocks[block].params.get(key)
+        if spec is not None and spec.unit:
+            units.update(dict.fromkeys(p_names[-slot.size:], spec.unit))
+    n_x = system.x.size
+    x = ca.SX.sym("x", n_x)
+    p = ca.SX.sym("p", len(p_names))
+    p_full = ca.SX(ca.DM(p_all))
+    for k, i in enumerate(p_index):
+        p_full[i] = p[k]
+
+    # FMU inputs: W = M u, one FMU input block per input, repeated for fanned-out ports
+    u_names, sizes = [], []
+    for name, ports in fmu_inputs:
+        port_sizes = {diagram.blocks[b].in_size[q] for b, q in ports}
+        if len(port_sizes) != 1:
+            raise ValueError(f"FMU input '{name}' drives ports of different sizes: "
+                             f"{[f'{b}.{q}' for b, q in ports]}")
+        size = port_sizes.pop()
+        sizes.append(size)
+        u_names += _element_names(name, size)
+        port_units = {diagram.blocks[b].d.inputs[q].unit for b, q in ports}
+        if len(port_units) == 1 and (unit := port_units.pop()):
+            units.update(dict.fromkeys(u_names[-size:], unit))
+    u = ca.SX.sym("u", len(u_names))
+    w = ca.SX.zeros(system.w.size)
+    start = 0
+    for (_, ports), size in zip(fmu_inputs, sizes):
+        for key in ports:
+            w[system.w.slots[key].slice] = u[start:start + size]
+        start += size
+
+    y_parts, y_names = [], []
+    for name, key, indices in fmu_outputs:
+        signal = system.signals[key]
+        y_parts += [signal[i] for i in indices]
+        size = diagram.blocks[key[0]].out_size[key[1]]
+        names = _element_names(name, size)
+        y_names += [names[i] for i in indices]
+        unit = diagram.blocks[key[0]].d.outputs[key[1]].unit
+        if unit:
+            units.update(dict.fromkeys(y_names[-len(indices):], unit))
+    y_sym = ca.vertcat(*y_parts) if y_parts else ca.SX(0, 1)
+
+    timed = n_x == 0 or bool(ca.depends_on(ca.vertcat(system.XDOT, y_sym), t))
+    args = [t, X, P, system.W] if system.w.size else [t, X, P]
+    fused = ca.Function("fused", args, [system.XDOT, y_sym])
+    clock = ca.SX.sym(CLOCK_NAME) if timed else ca.SX(0, 1)
+    values = [clock if timed else 0.0, x, p_full] + ([w] if system.w.size else [])
+    xdot, y = fused(*values)
+    xs = ca.vertcat(x, clock)
+    xdot = ca.vertcat(xdot, ca.SX.ones(1)) if timed else xdot
+
+    x_names = _state_names(diagram, system, y, y_names, x)
+    if timed:
+        x_names.append(CLOCK_NAME)
+        units[CLOCK_NAME] = units[f"der({CLOCK_NAME})"] = "s"
+    units["cs_step"] = "s"
+    x0 = np.concatenate([system.x0(), [0.0] if timed else []])
+    ode = ca.Function("ode", [xs, u, p], [xdot])
+    out = ca.Function("out", [xs, u, p], [y])
+    stem = diagram.path.stem + (f"_{diagram.variant}" if diagram.variant else "")
+    description = diagram.description.splitlines()[0] if diagram.description else \
+        f"Diagram {diagram.path.name}"
+    return FmuModelSpec(
+        model_name=model_name or stem, description=description, ode=ode, output=out,
+        state_names=x_names, x0=x0, input_names=u_names, u0=np.zeros(len(u_names)),
+        output_names=y_names, parameter_names=p_names, p0=p_all[p_index], units=units,
+        cs_step=cs_step)
+
+
+def _state_names(diagram, system: System, y, y_names: list[str], x) -> list[str]:
+    """Names of the block states that clash with no output unless the output is the state."""
+    outputs = dict(zip(y_names, (y[k] for k in range(len(y_names)))))
+    names = []
+    for block, slot in system.x.slots.items():
+        candidates = [_own_state_names(diagram.blocks[block], slot.size)]
+        candidates += [[f"{block}.{base}[{i}]" for i in range(1, slot.size + 1)]
+                       for base in ("x", "state", "xc")]
+        for candidate in filter(None, candidates):
+            if all(n not in outputs or ca.is_equal(outputs[n], x[slot.start + i])
+                   for i, n in enumerate(candidate)):
+                names += candidate
+                break
+        else:
+            raise ValueError(f"no state names for block '{block}' that differ from its outputs")
+    return names

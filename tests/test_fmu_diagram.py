@@ -1,0 +1,190 @@
+"""A whole closed-loop diagram exported as an FMU: variables, accuracy, inputs, refusals."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+from conftest import DIAGRAMS, hrisim_cli
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+from hrisim.fmus.diagram import diagram_fmu_spec
+from hrisim.fmus.export import export_fmu
+
+from hrisim.core.diagram import load
+from hrisim.core.settings import SolverSettings
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
+                                reason="gcc is needed to compile FMU binaries")
+
+JOINT_PD = DIAGRAMS.parent.parent / "diagrams" / "joint_pd.yaml"
+MODEL = str(JOINT_PD.parent / "robots" / "planar3.yaml")
+Q = [f"robot.q[{i}]" for i in (1, 2, 3)]
+TAU_EXT = [f"robot.tau_ext[{i}]" for i in (1, 2, 3)]
+T_END = 10.0
+
+
+@pytest.fixture(scope="module")
+def loop_fmu(tmp_path_factory):
+    """joint_pd (tuned) with the additive input robot.tau_ext and the output robot.q."""
+    path = tmp_path_factory.mktemp("loop") / "joint_pd.fmu"
+    result = hrisim_cli("fmu", "export", JOINT_PD, "--variant", "tuned", "--input",
+                        "robot.tau_ext", "--output-port", "robot.q", "-o", path)
+    assert result.exit_code == 0, result.output
+    assert "6 states, 3 inputs, 3 outputs, 63 parameters" in result.output
+    return path
+
+
+def write_yaml(folder, name, data) -> str:
+    path = folder / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return str(path)
+
+
+def joint_pd_driven(folder, tau_ext) -> str:
+    """joint_pd (tuned) with robot.tau_ext driven by a Constant."""
+    data = yaml.safe_load(JOINT_PD.read_text())
+    for block in data["blocks"].values():
+        if "model" in block:
+            block["model"] = MODEL
+    data["blocks"]["ext"] = {"type": "Constant", "value": [float(v) for v in tau_ext]}
+    data["connections"].append("ext.y -> robot.tau_ext")
+    return write_yaml(folder, "joint_pd_driven.yaml", data)
+
+
+def accurate(diagram, method="cvodes", **values):
+    settings = SolverSettings(method=method, rtol=1e-10, atol=1e-12, t_end=T_END,
+                              log_step=0.01)
+    for key, value in values.items():
+        setattr(settings, key, value)
+    return diagram.simulate(settings=settings)
+
+
+def columns(result, names):
+    return np.column_stack([result[n] for n in names])
+
+
+def test_loop_fmu_variables(loop_fmu):
+    assert validate_fmu(str(loop_fmu)) == []
+    md = read_model_description(loop_fmu)
+    variables = {v.name: v for v in md.modelVariables}
+    states = [u.variable.name for u in md.derivatives]
+    assert states == [f"der({n})" for n in Q + [f"robot.qdot[{i}]" for i in (1, 2, 3)]]
+    assert "clock" not in variables  # joint_pd does not depend on time
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == TAU_EXT
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == Q
+    q0 = load(JOINT_PD, "tuned").blocks["robot"].d.x0[:3]
+    assert [float(variables[n].start) for n in Q] == list(q0)
+    assert float(variables["pd.Kp[2,2]"].start) == 18.0
+    assert float(variables["pd.Kp[2,1]"].start) == 0.0
+    assert float(variables["pd.Kd[3,3]"].start) == 12.0
+    assert variables["pd.Kp[1,1]"].unit == "N*m/rad"
+    assert variables["robot.friction[1]"].variability == "tunable"
+    assert not any(n.endswith("__enabled__") for n in variables)
+
+
+def test_model_exchange_matches_the_engine(loop_fmu):
+    reference = accurate(load(JOINT_PD, "tuned"))
+    fmu = simulate_fmu(loop_fmu, fmi_type="ModelExchange", solver="CVode",
+                       relative_tolerance=1e-10, stop_time=T_END, output_interval=0.01,
+                       output=Q)
+    assert np.allclose(fmu["time"], reference.time, rtol=0, atol=1e-12)
+    error = np.abs(columns(fmu, Q) - reference["robot.q"]).max()
+    assert error < 1e-6, error
+    assert np.abs(reference["robot.q"][-1]).max() < 1e-3  # it did converge to q_des = 0
+
+
+def test_co_simulation_matches_the_engine_rk4(loop_fmu):
+    reference = load(JOINT_PD, "tuned").simulate(settings=SolverSettings(
+        method="rk4", step=1e-3, t_end=T_END, log_step=1e-3))
+    fmu = simulate_fmu(loop_fmu, fmi_type="CoSimulation", stop_time=T_END,
+                       output_interval=1e-3, output=Q, start_values={"cs_step": 1e-3})
+    assert np.allclose(fmu["time"], reference.time, rtol=0, atol=1e-12)
+    error = np.abs(columns(fmu, Q) - reference["robot.q"]).max()
+    assert error < 1e-6, error
+
+
+def test_constant_input_shifts_the_equilibrium(loop_fmu, tmp_path):
+    tau_ext = np.array([1.5, -0.9, 0.4])
+    reference = accurate(load(joint_pd_driven(tmp_path, tau_ext)))
+    fmu = simulate_fmu(loop_fmu, fmi_type="ModelExchange", solver="CVode",
+                       relative_tolerance=1e-10, stop_time=T_END, output_interval=0.01,
+                       output=Q, start_values=dict(zip(TAU_EXT, tau_ext)))
+    q = columns(fmu, Q)
+    assert np.abs(q - reference["robot.q"]).max() < 1e-6
+    # gravity is compensated exactly: at rest Kp (q_des - q) + tau_ext = 0
+    assert np.allclose(q[-1], tau_ext / 18.0, rtol=0, atol=1e-4)
+
+
+def test_exported_ports_and_the_clock(tmp_path):
+    """Exported ports through a subsystem; a Sine source makes the clock a state."""
+    path = write_yaml(tmp_path, "lagged_sine.yaml", {
+        "blocks": {
+            "src": {"type": "Sine", "amplitude": 2.0, "frequency": 0.5},
+            "zero": {"type": "Constant", "value": 0.0},
+            "add": {"type": "Sum", "signs": "++"},
+            "lag": {"type": "Subsystem", "diagram": str(DIAGRAMS / "lag_inner.yaml")},
+        },
+        "connections": ["src.y -> add.in1", "zero.y -> add.in2", "add.out -> lag.u"],
+        "ports": {"inputs": {"d": "add.in2"}, "outputs": {"y": "lag.y", "s": "src.y"}},
+    })
+    spec = diagram_fmu_spec(load(path))
+    assert spec.state_names == ["lag.int.x[1]", "clock"]
+    assert spec.input_names == ["d"] and spec.output_names == ["y", "s"]
+    assert {"src.amplitude", "src.frequency", "lag.gain.k", "zero.value"} <= \
+        set(spec.parameter_names)
+    assert spec.units["clock"] == "s" and spec.units["src.frequency"] == "Hz"
+    fmu = export_fmu(spec, tmp_path / "lagged_sine.fmu")
+    assert validate_fmu(str(fmu)) == []
+    result = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=3.0, output_interval=1e-3,
+                          output=["y", "s", "clock"],
+                          start_values={"d": 0.3, "src.frequency": 0.8})
+    reference = load(path, set={"zero.value": 0.3, "src.frequency": 0.8}).simulate(
+        settings=SolverSettings(method="rk4", step=1e-3, t_end=3.0, log_step=1e-3))
+    assert np.abs(result["clock"] - reference.time).max() < 1e-12
+    assert np.abs(result["s"] - reference["src.y"][:, 0]).max() < 1e-9
+    assert np.abs(result["y"] - reference["lag.int.out"][:, 0]).max() < 1e-9
+
+
+@pytest.mark.parametrize("block, spec, message", [
+    ("noise", {"type": "NoiseSource", "std": 0.1}, "table source"),
+    ("hold", {"type": "ZeroOrderHold", "period": "1 ms"}, "discrete states"),
+])
+def test_sampled_blocks_are_refused(tmp_path, block, spec, message):
+    source = {"type": "Constant", "value": 1.0} if block == "hold" else None
+    blocks = {block: spec, "int": {"type": "Integrator"}}
+    wires = [f"{block}.{'out' if block == 'hold' else 'y'} -> int.in"]
+    if source:
+        blocks["one"] = source
+        wires.append("one.y -> hold.in")
+    path = write_yaml(tmp_path, "sampled.yaml", {"blocks": blocks, "connections": wires})
+    with pytest.raises(ValueError, match=f"block '{block}' .*{message}"):
+        diagram_fmu_spec(load(path))
+    result = hrisim_cli("fmu", "export", path, "-o", tmp_path / "x.fmu")
+    assert result.exit_code == 2
+    assert f"block '{block}'" in result.output and not (tmp_path / "x.fmu").exists()
+
+
+def test_command_line_errors(tmp_path):
+    out = tmp_path / "x.fmu"
+    cases = [
+        (["--input", "robot.tau_extt"], "did you mean 'robot.tau_ext'?"),
+        (["--input", "robot.q"], "'robot.q' is not an input port"),
+        (["--output-port", "robot.qq"], "no signal 'robot.qq'"),
+        (["--friction", "0.5"], "--friction applies to robot plants"),
+        (["--variant", "nope"], "nope"),
+    ]
+    for args, message in cases:
+        result = hrisim_cli("fmu", "export", JOINT_PD, *args, "-o", out)
+        assert result.exit_code == 2, (args, result.output)
+        assert message in result.output, (args, result.output)
+    result = hrisim_cli("fmu", "export", "planar3", "--set", "pd.Kp=3", "-o", out)
+    assert result.exit_code == 2 and "--set applies to diagram files" in result.output
+    assert not out.exists()
+
+
+def test_help_names_both_sources():
+    text = " ".join(hrisim_cli("fmu", "export", "--help").output.split())
+    assert "diagram file SOURCE" in text and "--output-port" in text
