@@ -32,7 +32,12 @@ class FastFunction:
 
     def __call__(self, *args):
         for target, value in zip(self._args, args, strict=True):
-            target[:] = np.asarray(value, dtype=float).reshape(-1, order="F")
+            if type(value) is np.ndarray and value.ndim == 1:
+                target[:] = value
+            elif isinstance(value, float | int):
+                target[0] = value
+            else:
+                target[:] = np.asarray(value, dtype=float).reshape(-1, order="F")
         self._run()
         if len(self._outs) == 1:
             return self._outs[0].copy()

@@ -77,6 +77,9 @@ class Run:
             name: FastFunction(f) for name, f in system.opaque_inputs.items()})
         # Opaque blocks with continuous states (an FMU in Model Exchange) get their part of x.
         self.stateful = [n for n in system.opaque if system.blocks[n].d.x0.size]
+        self.feeds_through = {n: any(system.blocks[n].feeds(o)
+                                     for o in system.blocks[n].d.outputs)
+                              for n in system.opaque}
 
     # -- the tick grid ------------------------------------------------------------------------
     def _setup_clock(self) -> None:
@@ -135,7 +138,9 @@ class Run:
             self.sys.blocks[name].set_state_numeric(t, x[self.sys.x.slots[name].slice])
         for name in self.sys.opaque:
             block: OpaqueBlock = self.sys.blocks[name]
-            for port, value in block.output_numeric(t, self._inputs(name, t, x, z, e)).items():
+            feeds = self.feeds_through[name]  # outputs without feedthrough need no inputs
+            u = self._inputs(name, t, x, z, e) if feeds else {}
+            for port, value in block.output_numeric(t, u).items():
                 e[self.sys.e.slots[(name, port)].slice] = value
         for name in self.stateful:
             xdot = self.sys.blocks[name].derivative_numeric(t, self._inputs(name, t, x, z, e))
@@ -206,7 +211,7 @@ class Run:
 
     def _check(self, t: float, x, z, e) -> None:
         """Stop the run when the state is no longer finite, naming the block at fault."""
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(np.sum(x)):  # a NaN or Inf anywhere makes the sum non-finite
             raise SimulationError(self._culprit(t, x, z, e))
 
     def _culprit(self, t: float, x, z, e, y=None) -> str:
@@ -442,15 +447,17 @@ class Run:
         log = set(self.log_ticks.tolist())
         hits = set(self.boundaries.tolist())
         samples = [self._sample(0.0, x, z, e)]
+        times = self.clock.time(np.arange(self.end_tick + 1)).tolist()
         with self._bar(self.end_tick) as bar:
             for tick in range(self.end_tick):
-                t = self.clock.time(tick)
+                t = times[tick]
                 for j in range(n_sub):
                     x_prev, t_prev = x, t + j * h
                     x = step(t_prev, x, z, self.p, e, h)
-                    if self.sys.opaque:
-                        e = self._opaque_e(t_prev + h, x, z, e)
-                    fired = self._fixed_events(step, t_prev, h, x_prev, x, z, e)
+                    if self.sys.opaque and not (j == n_sub - 1 and tick + 1 in hits):
+                        e = self._opaque_e(t_prev + h, x, z, e)  # (an instant does it itself)
+                    fired = self._fixed_events(step, t_prev, h, x_prev, x, z, e) \
+                        if self.events else None
                     if fired is not None:
                         t_hit, x_hit, stop = fired
                         if stop:
@@ -458,11 +465,11 @@ class Run:
                             return self._trace(samples, self.method, x_hit, z)
                         rest = t_prev + h - t_hit  # finish the step with the new parameters
                         x = step(t_hit, x_hit, z, self.p, e, rest)
-                self._check(self.clock.time(tick + 1), x, z, e)
+                self._check(times[tick + 1], x, z, e)
                 if tick + 1 in hits:
                     z, e = self._instant(tick + 1, x, z, e)
                 if tick + 1 in log:
-                    samples.append(self._sample(self.clock.time(tick + 1), x, z, e))
+                    samples.append(self._sample(times[tick + 1], x, z, e))
                 bar.update(1)
         return self._trace(samples, self.method, x, z)
 

@@ -8,7 +8,7 @@ output port of every block. Exact Jacobians of ``main`` give the linearisation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -25,10 +25,10 @@ class Slot:
     start: int
     size: int
     shape: tuple[int, int] = (0, 0)
+    slice: slice = field(init=False, repr=False, compare=False)
 
-    @property
-    def slice(self) -> slice:
-        return slice(self.start, self.start + self.size)
+    def __post_init__(self):
+        object.__setattr__(self, "slice", slice(self.start, self.start + self.size))
 
 
 class Layout:
