@@ -87,3 +87,45 @@ def casadi_rk4_runner(x, xdot, h, steps):
     step = ca.Function("step", [x], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
     run = step.mapaccum("run", steps)
     return lambda x0: np.vstack([x0, np.asarray(run(x0)).T])
+
+
+def casadi_collision_runner(model, K, D, x_des, friction, K_I, F, t_on, noise, h, steps):
+    """The collision scenario written by hand as one CasADi step repeated with ``mapaccum``.
+
+    State [q; qdot; p_hat]: impedance + gravity compensation on the clean state, a step force
+    F at the TCP from t_on, and the momentum observer on q + n_q, qdot + n_qd with the
+    noise sample of each step given as a table (one column per step).
+    Returns ``run(x0) -> q`` on the step grid.
+    """
+    n = model.n
+    theta = ca.DM(model.theta)
+    fn = {name: model.function(name) for name in ("fk", "J", "g", "M", "CTqdot", "fd")}
+    x, t, w = ca.SX.sym("x", 3 * n), ca.SX.sym("t"), ca.SX.sym("w", 2 * n)
+
+    def rhs(time, state):
+        q, qd, p_hat = state[:n], state[n:2 * n], state[2 * n:]
+        J = fn["J"](q, theta)
+        xdot = ca.mtimes(J, qd)
+        tau = fn["g"](q, theta) + ca.mtimes(J.T, ca.mtimes(ca.DM(K), ca.DM(x_des) -
+                                                            fn["fk"](q, theta))
+                                            - ca.mtimes(ca.DM(D), xdot))
+        tau_ext = ca.if_else(time >= t_on, ca.mtimes(J.T, ca.DM(F)), ca.DM.zeros(n))
+        qdd = fn["fd"](q, qd, tau + tau_ext - friction * qd, theta)
+        qm, qdm = q + w[:n], qd + w[n:]
+        r = K_I * (ca.mtimes(fn["M"](qm, theta), qdm) - p_hat)
+        p_dot = tau - friction * qdm + fn["CTqdot"](qm, qdm, theta) - fn["g"](qm, theta) + r
+        return ca.vertcat(qd, qdd, p_dot)
+
+    k1 = rhs(t, x)
+    k2 = rhs(t + h / 2, x + h / 2 * k1)
+    k3 = rhs(t + h / 2, x + h / 2 * k2)
+    k4 = rhs(t + h * (1 - 1e-9), x + h * k3)  # a step starting at t_on acts from t_on on
+    step = ca.Function("step", [x, t, w], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    run = step.mapaccum("run", steps)
+    times = np.arange(steps)[None, :] * h
+
+    def simulate(x0):
+        states = np.asarray(run(x0, times, noise[:steps].T))
+        return np.vstack([x0[:n], states[:n].T])
+
+    return simulate

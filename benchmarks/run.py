@@ -116,6 +116,30 @@ def joint_pd_case(repeats: int) -> dict:
     return rows
 
 
+def collision_case(repeats: int) -> dict:
+    """collision --variant noise_KI10 against the same loop written by hand in CasADi."""
+    d = load(ROOT / "diagrams" / "collision.yaml", "noise_KI10")
+    b = d.blocks
+    model = arm_model(load_robot(b["robot"].p["model"], b["robot"].base_dir))
+    s = _grid(d.settings)
+    steps = round(s.t_end / 1e-3)
+    reference = d.simulate(settings=_tight(s), log=["robot.q"])["robot.q"]
+    rows = diagram_case("collision", "noise_KI10", repeats, reference)
+    impedance = b["impedance"].tunables()
+    noise = b["noise"].table(steps + 1)
+    run = baselines.casadi_collision_runner(
+        model, impedance["K"], impedance["D"], np.asarray(b["impedance"].p["x_des"]),
+        float(np.asarray(b["robot"].p["friction"])), float(np.asarray(b["observer"].p["K_I"])),
+        np.asarray(b["contact"].p["F"]), float(np.asarray(b["contact"].p["t_on"])), noise,
+        1e-3, steps)
+    x0 = np.concatenate([np.asarray(b["robot"].p["q0"]), np.zeros(2 * model.n)])
+    seconds, q = timed(lambda: run(x0), repeats)
+    err = q_error(q, reference)
+    rows["CasADi RK4 mapaccum (by hand)"] = {"s": seconds, "error_rad": err,
+                                             "accurate": err <= ACCURATE}
+    return rows
+
+
 def fmu_case(repeats: int) -> dict:
     """The plant as a co-simulation FMU at a 1 ms step against the native plant, both with
     fixed-step RK4 at 1 ms in the Python loop (the FMU is exported and cached first)."""
@@ -262,9 +286,10 @@ def main(argv=None) -> int:
                            "date": time.strftime("%Y-%m-%d")}}
     results["joint_pd --variant tuned (10 s, 1 ms log)"] = rows = joint_pd_case(repeats)
     ratios(rows, "CasADi cvodes")
-    for name, variant in (("nullspace", "avoidance"), ("collision", "noise_KI10")):
-        results[f"{name} --variant {variant} (10 s, 1 ms log)"] = diagram_case(name, variant,
-                                                                                repeats)
+    results["nullspace --variant avoidance (10 s, 1 ms log)"] = diagram_case(
+        "nullspace", "avoidance", repeats)
+    results["collision --variant noise_KI10 (10 s, 1 ms log)"] = rows = collision_case(repeats)
+    ratios(rows, "CasADi RK4 mapaccum (by hand)")
     results["FMU plant (joint_pd tuned, 10 s)"] = fmu_case(repeats)
     results["model build"] = build_case()
     results["whole process"] = process_case()

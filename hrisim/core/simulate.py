@@ -516,7 +516,8 @@ class Run:
             xk = step(t + j * h, xk, Z, P, E, h)
         znext = ca.Function("zn", [t, X, Z, P, E], [sys_.ZNEXT])(t + n_sub * h, xk, Z, P, E)
         zk = ca.if_else(mask > 0.5, znext, Z) if sys_.z.size else Z
-        return ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask], [ca.vertcat(xk, zk)])
+        return ca.Function("tick", [ca.vertcat(X, Z), t, P, E, mask], [ca.vertcat(xk, zk)],
+                           {"cse": True})  # merge the subexpressions the blocks repeat
 
     CHUNK = 500  # ticks per mapaccum call: building one grows with the square of its length
 
