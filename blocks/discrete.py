@@ -22,17 +22,9 @@ def sampling(block: Block) -> Sampling:
     return Sampling(float(block.p["period"]), float(block.p["offset"]))
 
 
-@register
-class ZeroOrderHold(Block):
-    """Sample and hold.
-
-    Inputs: ``in``.  Outputs: ``out`` (no direct feedthrough).
-    Equation: out(t) = in(t_k) for t_k <= t < t_k+1, t_k = offset + k * period.
-    """
-
-    type_name = "ZeroOrderHold"
-    summary = "sample and hold out(t) = in(t_k)"
-    params = {**SAMPLING_PARAMS, "initial": Param(0.0, "output before the first sample")}
+class _HeldSample(Block):
+    """Base of the blocks whose output is their held state: ``out(t) = z_k`` on
+    ``t_k <= t < t_k+1``, with ``z_0 = initial`` and ``z_k+1`` given by :meth:`update`."""
 
     def declare(self):
         self.d.inputs = {"in": Port()}
@@ -48,6 +40,19 @@ class ZeroOrderHold(Block):
 
     def output(self, t, x, z, u, p):
         return {"out": z}
+
+
+@register
+class ZeroOrderHold(_HeldSample):
+    """Sample and hold.
+
+    Inputs: ``in``.  Outputs: ``out`` (no direct feedthrough).
+    Equation: out(t) = in(t_k) for t_k <= t < t_k+1, t_k = offset + k * period.
+    """
+
+    type_name = "ZeroOrderHold"
+    summary = "sample and hold out(t) = in(t_k)"
+    params = {**SAMPLING_PARAMS, "initial": Param(0.0, "output before the first sample")}
 
     def update(self, t, x, z, u, p):
         return u["in"]
@@ -86,7 +91,7 @@ class UnitDelay(Block):
 
 
 @register
-class RateLimiter(Block):
+class RateLimiter(_HeldSample):
     """Sampled rate limiter.
 
     Inputs: ``in``.  Outputs: ``out`` (no direct feedthrough).
@@ -97,21 +102,6 @@ class RateLimiter(Block):
     summary = "sampled rate limiter, |d out/dt| <= rate"
     params = {**SAMPLING_PARAMS, "rate": Param(1.0, "largest rate of change per second"),
               "initial": Param(0.0, "initial output")}
-
-    def declare(self):
-        self.d.inputs = {"in": Port()}
-        self.d.outputs = {"out": Port()}
-        self.d.feedthrough = {"out": ()}
-        self.d.sampling = sampling(self)
-
-    def output_sizes(self, in_size):
-        return {"out": in_size["in"]}
-
-    def sized(self):
-        self.d.z0 = np.broadcast_to(self.p["initial"], (self.in_size["in"],)).astype(float)
-
-    def output(self, t, x, z, u, p):
-        return {"out": z}
 
     def update(self, t, x, z, u, p):
         step = ca.vec(p["rate"]) * p["period"]
