@@ -96,10 +96,11 @@ class _Reader:
                              did_you_mean(key, TOP_KEYS))
         for module in data.get("imports", []) or []:
             try:
-                import_module(module)
+                import_module(module, path.parent)
             except ImportError as exc:
                 self.problem(file, line_of(data, "imports"), "imports",
-                             f"cannot import '{module}': {exc}", "check the module path")
+                             f"cannot import '{module}': {exc}",
+                             "put the module next to the diagram or on PYTHONPATH")
         settings = self._settings(path, data, overrides, variant)
         blocks = data.get("blocks") or {}
         if not isinstance(blocks, dict):

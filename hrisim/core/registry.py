@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import sys
 
 from .block import Block
 
@@ -23,9 +24,17 @@ def block_types() -> dict[str, type[Block]]:
     return dict(_TYPES)
 
 
-def import_module(path: str) -> None:
-    """Import a user's module so that the blocks it registers become available."""
-    importlib.import_module(path)
+def import_module(path: str, folder=None) -> None:
+    """Import a user's module so that the blocks it registers become available; ``folder``
+    (the diagram's) is searched first."""
+    if folder is None:
+        importlib.import_module(path)
+        return
+    sys.path.insert(0, str(folder))
+    try:
+        importlib.import_module(path)
+    finally:
+        sys.path.remove(str(folder))
 
 
 def resolve(type_name: str) -> type[Block]:
