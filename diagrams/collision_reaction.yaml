@@ -57,7 +57,8 @@ blocks:
     q0: "[-60, -30, 20] deg"
     friction: 1
   contact:
-    type: WallContact
+    type: ContactForce
+    profile: wall                                  # a spring-damper surface
     model: robots/planar3.yaml
     position: [0.5, 0]                             # m, a point of the wall
     normal: [-1, 0]                                # out of the wall, into free space

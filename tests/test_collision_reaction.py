@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hrisim.blocks.robot import collision, trajectory, wall  # noqa: F401  (registers the blocks)
+from hrisim.blocks.robot import collision, trajectory  # noqa: F401  (registers the blocks)
 from hrisim.blocks.robot.model import arm_model
 from hrisim.blocks.robot.params import load_robot
 
@@ -186,7 +186,7 @@ solver: {t_end: 3, log_step: 0.5}
     assert np.allclose(x[2], [0.5, 1.0], atol=1e-6)
 
 
-# -- WallContact --------------------------------------------------------------------------------
+# -- the wall contact profile----------------------------------------------------------------------
 def tcp(q, qdot):
     return ARM.eval("fk", q), ARM.eval("J", q) @ qdot
 
@@ -197,8 +197,8 @@ def test_wall_force_law(qdot):
     x, xdot = tcp(Q_I, qdot)
     normal = np.array([-1.0, 1.0]) / np.sqrt(2)
     position = x + 0.01 * normal                       # the TCP is 1 cm inside the wall
-    block = make_block("WallContact", position=position.tolist(), normal=[-2.0, 2.0],
-                       stiffness=3000, damping=40)
+    block = make_block("ContactForce", profile="wall", position=position.tolist(),
+                       normal=[-2.0, 2.0], stiffness=3000, damping=40)
     out = evaluate(block, q=Q_I, qdot=qdot)
     push = max(0.0, 3000 * 0.01 - 40 * normal @ xdot)
     assert out["penetration"] == pytest.approx(0.01)
@@ -210,25 +210,26 @@ def test_wall_force_law(qdot):
 
 def test_wall_free_space_and_contact_point_on_a_link():
     x, _ = tcp(Q_I, np.zeros(3))
-    free = make_block("WallContact", position=(x + [0.01, 0]).tolist(), normal=[-1, 0])
+    free = make_block("ContactForce", profile="wall", position=(x + [0.01, 0]).tolist(),
+                      normal=[-1, 0])
     out = evaluate(free, q=Q_I, qdot=[1.0, 1.0, 1.0])
     assert np.allclose(out["F"], 0) and out["penetration"] == pytest.approx(-0.01)
     elbow = ARM.point_function(2, "position")(Q_I, ARM.theta, 0.1).full().ravel()
     J2 = ARM.point_function(2, "jacobian")(Q_I, ARM.theta, 0.1).full()
-    block = make_block("WallContact", position=(elbow - [0, 0.02]).tolist(), normal=[0, -1],
-                       stiffness=1000, damping=0, link=2, s=0.1)
+    block = make_block("ContactForce", profile="wall", position=(elbow - [0, 0.02]).tolist(),
+                       normal=[0, -1], stiffness=1000, damping=0, link=2, s=0.1)
     out = evaluate(block, q=Q_I, qdot=np.zeros(3))
     assert np.allclose(out["F"], [0, -20.0])
     assert np.allclose(out["tau_ext"], J2.T @ [0, -20.0]) and out["tau_ext"][2] == 0
 
 
-def test_wall_contact_keeps_the_prescribed_profiles():
-    step = make_block("WallContact", profile="step", F=[0, -10])
+def test_the_prescribed_profiles_have_no_penetration_and_the_wall_needs_a_position():
+    step = make_block("ContactForce", profile="step", F=[0, -10])
     assert set(step.d.outputs) == {"tau_ext", "F"}
     out = evaluate(step, t=1.0, q=Q_I, qdot=np.zeros(3))
     assert np.allclose(out["tau_ext"], ARM.eval("J", Q_I).T @ [0, -10])
     with pytest.raises(ParamError, match="position"):
-        make_block("WallContact", normal=[0, 1])
+        make_block("ContactForce", profile="wall", normal=[0, 1])
 
 
 # -- the scenario: a minimum-jerk motion into a wall, with each reaction --------------------------

@@ -28,23 +28,32 @@ class ContactForce(RobotBlock):
     on the arm). tau_ext feeds through from q (and whatever the profile reads), F from the
     profile's inputs only (none for step, ramp and pulse).
 
-    Equation: tau_ext = J_c(q)^T F(t) with J_c the Jacobian of the point at distance ``s``
+    Equation: tau_ext = J_c(q)^T F with J_c the Jacobian of the point at distance ``s``
     along link ``link`` (default: the tip of the last link, the TCP). Profiles, with the
     window w(t) = 1 for t_on <= t < t_off (t_off null: never off)::
 
         step    F(t) = F w(t)
         pulse   F(t) = F w(t)                        (t_off required)
         ramp    F(t) = F min(1, (t - t_on) / duration) w(t)
+        wall    F = n max(0, stiffness d - damping n . v_c) if d > 0, else 0
+                with d = -(x_c - position) . n the depth of the point inside the wall
 
-    The switching times are time events, so integrators stop exactly there.
+    The switching times are time events, so integrators stop exactly there. The wall is a
+    flat frictionless spring-damper surface (n: unit normal out of the wall into free space,
+    x_c and v_c = J_c qdot the point's position and velocity); its force depends on the
+    motion, so a reaction that backs off lowers it. It only pushes, and at first contact it
+    starts at damping times the approach speed. With the wall, tau_ext and F feed through
+    from q and qdot, and an extra output ``penetration`` (m, the depth d) from q.
     """
 
     type_name = "ContactForce"
     summary = "prescribed force F(t) at a point of the arm, tau_ext = J_c^T F"
-    PROFILES: ClassVar[dict[str, tuple[str, ...]]] = {"step": (), "pulse": (), "ramp": ()}
+    PROFILES: ClassVar[dict[str, tuple[str, ...]]] = {"step": (), "pulse": (), "ramp": (),
+                                                      "wall": ("q", "qdot")}
+    WALL: ClassVar[tuple[str, ...]] = ("position", "normal", "stiffness", "damping")
     params = {
         "model": MODEL,
-        "profile": Param("step", "force profile: step, pulse or ramp", kind="text"),
+        "profile": Param("step", "force profile: step, pulse, ramp or wall", kind="text"),
         "F": Param([0.0, 0.0], "force [Fx, Fy] on the arm", "N"),
         "t_on": Param(0.0, "time the force starts", "s"),
         "t_off": Param(None, "time the force stops (null: never; required by pulse)", "s"),
@@ -53,6 +62,11 @@ class ContactForce(RobotBlock):
                       kind="count"),
         "s": Param(None, "distance of the point from the link's joint (default: the link's "
                    "length)", "m"),
+        "position": Param(None, "wall: a point on the surface [x, y]", "m"),
+        "normal": Param(None, "wall: normal [nx, ny] out of the wall into free space "
+                        "(normalised by the block)"),
+        "stiffness": Param(3000.0, "wall: spring constant of the surface", "N/m"),
+        "damping": Param(30.0, "wall: damping of the surface", "N*s/m"),
     }
 
     def declare(self):
@@ -78,6 +92,22 @@ class ContactForce(RobotBlock):
         self.d.inputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s")}
         self.d.outputs = {"tau_ext": Port(n, "N*m"), "F": Port(2, "N")}
         self.d.feedthrough = {"tau_ext": tuple(dict.fromkeys(("q", *reads))), "F": reads}
+        if profile == "wall":
+            self._declare_wall()
+
+    def _declare_wall(self):
+        for name in ("position", "normal"):
+            if self.p[name] is None or np.size(self.p[name]) != 2:
+                raise ParamError(name, f"the wall needs {name} as a 2-D vector [x, y]",
+                                 "e.g. position: [0.5, 0], normal: [-1, 0]")
+        if np.linalg.norm(self.p["normal"]) == 0:
+            raise ParamError("normal", "the normal is zero", "e.g. [-1, 0] for a wall at +x")
+        for name in ("stiffness", "damping"):
+            if np.size(self.p[name]) != 1 or float(self.p[name]) < 0:
+                raise ParamError(name, f"{name} must be one non-negative number",
+                                 "e.g. stiffness: 3000, damping: 30")
+        self.d.outputs["penetration"] = Port(1, "m", doc="depth of the point inside the wall")
+        self.d.feedthrough["penetration"] = ("q",)
 
     def tunables(self):
         out = {**self.model_tunables(),
@@ -85,6 +115,8 @@ class ContactForce(RobotBlock):
         for name in ("t_on", "t_off", "duration", "s"):
             if self.p[name] is not None:
                 out[name] = np.atleast_1d(self.p[name]).astype(float)
+        if self.p["profile"] == "wall":
+            out.update({name: np.atleast_1d(self.p[name]).astype(float) for name in self.WALL})
         return out
 
     def time_events(self) -> list[float]:
@@ -101,7 +133,10 @@ class ContactForce(RobotBlock):
         position, J = self.point(u["q"], p)
         force = getattr(self, f"force_{self.p['profile']}")(t, position,
                                                             ca.mtimes(J, u["qdot"]), p)
-        return {"tau_ext": ca.mtimes(J.T, force), "F": force}
+        out = {"tau_ext": ca.mtimes(J.T, force), "F": force}
+        if self.p["profile"] == "wall":
+            out["penetration"] = self._depth(position, p)[1]
+        return out
 
     # -- profiles ------------------------------------------------------------------------------
     def _window(self, t, p):
@@ -123,3 +158,15 @@ class ContactForce(RobotBlock):
     def events_ramp(self) -> list[float]:
         end = float(self.p["t_on"]) + float(self.p["duration"])
         return sorted({*self._window_events(), end})
+
+    def _depth(self, x_c, p):
+        normal = ca.vec(p["normal"]) / ca.norm_2(ca.vec(p["normal"]))
+        return normal, -ca.dot(x_c - ca.vec(p["position"]), normal)
+
+    def force_wall(self, t, x_c, v_c, p):
+        normal, depth = self._depth(x_c, p)
+        push = p["stiffness"] * depth - p["damping"] * ca.dot(normal, v_c)
+        return normal * ca.if_else(depth > 0, ca.fmax(push, 0), 0)
+
+    def events_wall(self) -> list[float]:
+        return []
