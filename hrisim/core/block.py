@@ -103,8 +103,11 @@ class Block:
         if unknown:
             from .errors import did_you_mean
 
+            hint = did_you_mean(unknown[0], self.params)
+            if hint.startswith("did you mean"):
+                hint += f" (parameters of {self.type_name}: {', '.join(self.params)})"
             raise ParamError(unknown[0], f"unknown parameter '{unknown[0]}' of {self.type_name}",
-                             did_you_mean(unknown[0], self.params))
+                             hint)
         resolved = {}
         for key, spec in self.params.items():
             value = values.get(key, spec.default)

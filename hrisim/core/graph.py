@@ -69,6 +69,7 @@ def check(loaded: Loaded) -> tuple[Graph, list[Problem]]:
             wires.append(wire)
         else:
             rejected.add((wire.dst.block, wire.dst.port))
+            rejected.add((wire.dst.block, "*"))  # a misspelt port: its block's gaps follow
     for name in loaded.disabled:
         if name not in blocks:
             problems.append(Problem(str(loaded.path), None, f"disable {name}",
@@ -198,7 +199,8 @@ def _drive(loaded: Loaded, wires, graph: Graph, problems, rejected: set) -> None
         default = blocks[name].d.inputs[port].default
         if all(s is None for s in slots) and default is not None:
             graph.defaulted.append((name, port))
-        elif any(s is None for s in slots) and (name, port) not in rejected:
+        elif any(s is None for s in slots) and (name, port) not in rejected and \
+                (name, "*") not in rejected:
             missing = [i for i, s in enumerate(slots) if s is None]
             file, line = loaded.places[name]
             problems.append(Problem(file, line, f"{name}.{port}",
