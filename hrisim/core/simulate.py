@@ -100,6 +100,10 @@ class Run:
             self.log_ticks = np.append(self.log_ticks, self.end_tick)  # the final instant
         self.hit_ticks = {n: self.clock.hits(sm.period, sm.offset, self.end_tick)
                           for n, sm in self.sampled.items()}
+        self.due_at: dict[int, list[str]] = {}  # tick -> the blocks that sample then
+        for name, ticks in self.hit_ticks.items():
+            for tick in ticks.tolist():
+                self.due_at.setdefault(tick, []).append(name)
         boundaries = {0, self.end_tick, *(self.clock.ticks(t) for t in events)}
         for ticks in self.hit_ticks.values():
             boundaries.update(ticks.tolist())
@@ -150,8 +154,7 @@ class Run:
     def _instant(self, tick: int, x, z, e):
         """Apply the updates due at ``tick``; returns the new (z, e)."""
         t = self.clock.time(tick)
-        due = [n for n, ticks in self.hit_ticks.items()
-               if ticks.size and ticks[min(np.searchsorted(ticks, tick), ticks.size - 1)] == tick]
+        due = self.due_at.get(tick, ())
         if self.sys.opaque:
             e = self._opaque_e(t, x, z, e.copy())  # the values just before the instant
         if not due:
@@ -252,9 +255,11 @@ class Run:
         n = sum(block[0].shape[1] for block in samples)
         if not n:
             return Trace(np.zeros(0), np.zeros((0, 0)), self.fired, method, x, z, {})
-        t, xs, zs, es, ps = (  # shared z, e, p (one column) widened to the block's samples
-            np.concatenate([np.broadcast_to(b[i], (b[i].shape[0], b[0].shape[1]))
-                            for b in samples], axis=1) for i in range(5))
+        def widen(a, k):  # shared z, e, p (one column) repeated for the block's samples
+            return a if a.shape[1] == k else np.repeat(a, k, axis=1)
+
+        t, xs, zs, es, ps = (np.concatenate([widen(b[i], b[0].shape[1]) for b in samples],
+                                            axis=1) for i in range(5))
         same_p = all(np.array_equal(b[4], samples[0][4]) for b in samples)
         f_log, columns = self._log_function()
         linear = self._linear_log(f_log, columns) if same_p else None
