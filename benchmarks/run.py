@@ -239,14 +239,26 @@ def _pinocchio(n, model, q, qd, tau, repeats) -> dict:
             "pinocchio vs hrisim fd max diff": float(np.max(np.abs(qdd - qdd_ref)))}
 
 
-def build_case() -> dict:
-    """Symbolic generation and compilation of a diagram: first load and cached reload."""
-    from hrisim.core import diagram
+BUILD_SCRIPT = """
+import json, sys, time
+from hrisim import load
+path = sys.argv[1]
+start = time.perf_counter(); d = load(path, "noise_KI10"); d.simulate(t_end=0.01)
+first = time.perf_counter() - start
+start = time.perf_counter(); d = load(path, "noise_KI100"); d.simulate(t_end=0.01)
+print(json.dumps([first, time.perf_counter() - start]))
+"""
 
-    diagram._CACHE.clear()
-    first, _ = timed(lambda: load(ROOT / "diagrams" / "collision.yaml", "noise_KI10"), 1)
-    cached, _ = timed(lambda: load(ROOT / "diagrams" / "collision.yaml", "noise_KI100"), 3)
-    return {"first load + build (s)": first, "cached load (s)": cached}
+
+def build_case() -> dict:
+    """Symbolic generation and compilation of the collision diagram in a fresh process (robot
+    model, fused system, solver functions), then the same structure again with other values
+    (cached: nothing is rebuilt)."""
+    out = subprocess.run([sys.executable, "-c", BUILD_SCRIPT,
+                          str(ROOT / "diagrams" / "collision.yaml")],
+                         check=True, capture_output=True, text=True).stdout
+    first, cached = json.loads(out.strip().splitlines()[-1])
+    return {"first load + build + 10 ms run (s)": first, "cached (s)": cached}
 
 
 def table(results: dict) -> str:
