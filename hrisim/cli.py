@@ -39,6 +39,12 @@ set_option = click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=V
 @click.version_option(package_name="hrisim")
 def main():
     """hrisim: block-diagram co-simulation of robots that work next to people."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        click.secho(f"warning: {message}", fg="yellow", err=True)
+
+    warnings.showwarning = show
 
 
 @main.command()

@@ -118,9 +118,13 @@ def _matplotlib(d, output: Path) -> None:
                 color="#3366aa")
     ax.set_title(f"{Path(d.path).name}{' (' + d.variant + ')' if d.variant else ''}",
                  fontsize=9)
-    ax.autoscale_view()
-    ax.margins(0.05, 0.3)
-    ax.set_aspect("equal", adjustable="datalim")
+    xs = [x for x, _ in pos.values()]
+    ys = [y for _, y in pos.values()]
+    back = [abs(pos[a][0] - pos[b][0]) for a, b, _ in _edges(d) if pos[b][0] <= pos[a][0]]
+    lift = 0.25 * max(back, default=0.0)  # room for the arcs of the loops closing backwards
+    ax.set_xlim(min(xs) - w, max(xs) + w)
+    ax.set_ylim(min(ys) - h - lift, max(ys) + h + lift)
+    ax.set_aspect("equal", adjustable="box")
     ax.axis("off")
     fig.tight_layout()
     fig.savefig(output)

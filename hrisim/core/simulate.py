@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -90,10 +91,15 @@ class Run:
             times += [sampling.period, sampling.offset]
         events = sorted({t for n, b in sys_.blocks.items() if n not in sys_.disabled
                          for t in b.time_events() if 0 < t < s.t_end})
-        times += events
-        if self.method in ("rk4", "euler", "casadi-rk4") or not sys_.x.size:
+        fixed = self.method in ("rk4", "euler", "casadi-rk4") or not sys_.x.size
+        if fixed:
             times.append(s.step)
-        self.clock = Clock(times)
+        self.clock = Clock(times + events)
+        if fixed and float(self.clock.base) < 0.5 * min(s.step, float(Clock(times).base)):
+            warnings.warn(f"timed events at {events} s are off the {s.step:g} s step grid: "
+                          f"fixed steps shrink to {float(self.clock.base):g} s for the whole "
+                          "run; put the events on the grid or use a variable-step method",
+                          stacklevel=4)
         self.end_tick = self.clock.ticks(s.t_end)
         self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
         if not self.log_ticks.size or self.log_ticks[-1] != self.end_tick:
