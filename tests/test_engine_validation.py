@@ -505,3 +505,12 @@ def test_partly_driven_input_names_the_missing_elements(write):
         """)
     p = find(problems_of(path), r"j\.in: input is not driven \(elements \[0, 2\]\)")
     assert_place(p, path, "j: {type: Integrator")
+
+
+def test_units_written_against_the_number():
+    from hrisim.core.units import parse
+
+    assert parse("2kg", "kg") == 2.0 and parse("1ms", "s") == pytest.approx(1e-3)
+    assert parse("1kHz", "s") == pytest.approx(1e-3)
+    assert parse("-60deg", "rad") == pytest.approx(-np.pi / 3)
+    assert parse("1e-3") == pytest.approx(1e-3)  # an exponent is not a unit

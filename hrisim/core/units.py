@@ -15,6 +15,7 @@ import numpy as np
 
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(/\d+)?$")
 _VALUE_AND_UNIT = re.compile(r"^\s*(\[.*\]|[^\s\[\]]+)\s*(.*?)\s*$", re.DOTALL)
+_GLUED = re.compile(r"^([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)([A-Za-z\u00b0].*)$")
 
 
 class UnitError(ValueError):
@@ -81,6 +82,10 @@ def parse(value, unit: str | None = None) -> np.ndarray:
     if not match:
         raise UnitError(f"cannot read '{value}'")
     number_text, unit_text = match.groups()
+    glued = _GLUED.match(number_text)
+    if glued and not unit_text and not _NUMBER.match(number_text):
+        # '2kg', '1ms': a number written against its unit
+        number_text, unit_text = glued.groups()
     magnitude = np.asarray(_numbers(number_text), dtype=float)
     if not unit_text:
         return magnitude
