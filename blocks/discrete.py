@@ -59,7 +59,7 @@ class ZeroOrderHold(_HeldSample):
 
 
 @register
-class UnitDelay(Block):
+class UnitDelay(_HeldSample):
     """One-sample delay.
 
     Inputs: ``in``.  Outputs: ``out`` (no direct feedthrough).
@@ -70,16 +70,7 @@ class UnitDelay(Block):
     summary = "one-sample delay out(t_k) = in(t_k-1)"
     params = {**SAMPLING_PARAMS, "initial": Param(0.0, "initial output")}
 
-    def declare(self):
-        self.d.inputs = {"in": Port()}
-        self.d.outputs = {"out": Port()}
-        self.d.feedthrough = {"out": ()}
-        self.d.sampling = sampling(self)
-
-    def output_sizes(self, in_size):
-        return {"out": in_size["in"]}
-
-    def sized(self):
+    def sized(self):  # z = [the output held now; the input of the last instant]
         n = self.in_size["in"]
         self.d.z0 = np.tile(np.broadcast_to(self.p["initial"], (n,)).astype(float), 2)
 
