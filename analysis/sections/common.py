@@ -108,18 +108,20 @@ class Context:
             raise ValueError(f"{self.path}: the diagram has no PlanarArm block to analyse")
         return names[0]
 
-    def figure_path(self, name: str) -> Path:
+    def save_figure(self, section: Section, fig, name: str, caption: str) -> None:
+        """Write ``fig`` beside the report as ``name``, close it, and list it in ``section``."""
+        from matplotlib import pyplot
+
         self.out.mkdir(parents=True, exist_ok=True)
-        return self.out / name
+        fig.tight_layout()
+        fig.savefig(self.out / name)
+        pyplot.close(fig)
+        section.figure(name, caption)
 
     def linearize(self, diagram, inputs, outputs, equilibrium=False):
         """``hrisim.core.linearize.linearize`` with its warnings collected, not printed."""
         from hrisim.core.linearize import linearize
 
-        # The compiled system is shared by every diagram of one structure and is bound to a
-        # diagram's blocks only when that diagram runs; linearize reads the tunable values
-        # through it, so bind this diagram's blocks first.
-        diagram.system.blocks, diagram.system.disabled = diagram.blocks, diagram.disabled
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             ss, op = linearize(diagram, inputs, outputs, equilibrium=equilibrium)

@@ -98,11 +98,9 @@ def _figures(ctx: Context, sec: Section, study: dict, q_op, r_op, zeta_op, r_tar
     ax.set_xlabel("q2 (deg)")
     ax.set_ylabel("q3 (deg)")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(ctx.figure_path("impedance_zeta_grid.png"))
-    pyplot.close(fig)
-    sec.figure("impedance_zeta_grid.png", "Smallest Cartesian damping ratio over (q2, q3) "
-               "(independent of q1); blank: kinematically singular.")
+    ctx.save_figure(sec, fig, "impedance_zeta_grid.png",
+                    "Smallest Cartesian damping ratio over (q2, q3) "
+                    "(independent of q1); blank: kinematically singular.")
     fig, ax = pyplot.subplots(figsize=(6.4, 3.6), dpi=100)
     c = study["bin_centres"]
     ax.fill_between(c, study["self_motion_min"], study["self_motion_max"], color="C0",
@@ -115,11 +113,9 @@ def _figures(ctx: Context, sec: Section, study: dict, q_op, r_op, zeta_op, r_tar
     ax.set_ylabel("smallest damping ratio")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(ctx.figure_path("impedance_zeta_radius.png"))
-    pyplot.close(fig)
-    sec.figure("impedance_zeta_radius.png", "Smallest damping ratio over the configurations "
-               "that put the TCP at a given distance from the base.")
+    ctx.save_figure(sec, fig, "impedance_zeta_radius.png",
+                    "Smallest damping ratio over the configurations "
+                    "that put the TCP at a given distance from the base.")
 
 
 def _linearised(ctx: Context, imp: str, q_op: np.ndarray, friction, K, D, Lam) -> dict:

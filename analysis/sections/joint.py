@@ -259,11 +259,9 @@ def _step(ctx: Context, sec: Section, pd: str, q_op: np.ndarray, case: dict) -> 
     ax.set_ylabel("joint angle (deg)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(ctx.figure_path("joint_step.png"))
-    pyplot.close(fig)
-    sec.figure("joint_step.png", "Joint angles after the reference step: linear model (dashed) "
-               "and nonlinear simulation (solid).")
+    ctx.save_figure(sec, fig, "joint_step.png",
+                    "Joint angles after the reference step: linear model (dashed) "
+                    "and nonlinear simulation (solid).")
     return numbers
 
 
@@ -281,10 +279,8 @@ def _pole_figure(ctx: Context, sec: Section, cases: list) -> None:
     ax.set_ylabel("Im s (rad/s)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(ctx.figure_path("joint_poles.png"))
-    pyplot.close(fig)
-    sec.figure("joint_poles.png", "Closed-loop poles of the linearised joint control.")
+    ctx.save_figure(sec, fig, "joint_poles.png",
+                    "Closed-loop poles of the linearised joint control.")
 
 
 def joint_section(ctx: Context) -> Section | None:

@@ -164,11 +164,9 @@ def _bode_figure(ctx: Context, sec: Section, lin: dict | None) -> None:
     for ax in (ax_m, ax_p):
         ax.grid(alpha=0.3, which="both")
     ax_m.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(ctx.figure_path("observer_bode.png"))
-    pyplot.close(fig)
-    sec.figure("observer_bode.png", "Bode plot of r / tau_ext = K_I / (s + K_I) for K_I = 1, 10, "
-               "100 (dotted lines: the -3 dB bandwidths); dots: the linearised diagram.")
+    ctx.save_figure(sec, fig, "observer_bode.png",
+                    "Bode plot of r / tau_ext = K_I / (s + K_I) for K_I = 1, 10, "
+                    "100 (dotted lines: the -3 dB bandwidths); dots: the linearised diagram.")
 
 
 def _linear_part(ctx: Context, sec: Section, observer: str) -> dict | None:
@@ -501,12 +499,10 @@ def _tradeoff_figure(ctx, sec, sigma, sims, worst, best) -> None:
     ax_t.legend(fontsize=7)
     for ax in (ax_n, ax_t):
         ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    fig.savefig(ctx.figure_path("observer_tradeoff.png"))
-    pyplot.close(fig)
-    sec.figure("observer_tradeoff.png", "Left: residual spread against K_I (analytic lines, "
-               "simulated circles). Right: time until r stays within +-10 % of the contact "
-               "torque including +-3 sigma (missing where never).")
+    ctx.save_figure(sec, fig, "observer_tradeoff.png",
+                    "Left: residual spread against K_I (analytic lines, "
+                    "simulated circles). Right: time until r stays within +-10 % of the contact "
+                    "torque including +-3 sigma (missing where never).")
 
 
 def observer_section(ctx: Context) -> Section | None:
