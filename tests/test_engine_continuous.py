@@ -125,3 +125,22 @@ def test_the_final_instant_is_logged(lag, method):
     res = lag.simulate(t_end=0.5005, method=method)
     assert res.time[-1] == 0.5005
     assert res["y.out"][-1, 0] == pytest.approx(lag_exact(np.array(0.5005)), abs=1e-6)
+
+
+@pytest.mark.parametrize("method", ["rk4", "casadi-rk4"])
+def test_a_step_off_the_step_grid_splits_that_step_only(write, method):
+    path = write("off_grid.yaml", """
+        solver: {t_end: 1, log_step: 1 ms, step: 1 ms}
+        blocks:
+          s: {type: Step, t_step: 0.3217}
+          i: {type: Integrator}
+          hold: {type: ZeroOrderHold, period: 10 ms}
+        connections: [s.y -> i.in, i.out -> hold.in]
+        log: [i.out, hold.out]
+        """)
+    res = load(path).simulate(method=method)
+    assert res.time.size == 1001  # the 1 ms grid is kept, not refined to 0.1 ms
+    exact = np.clip(res.time - 0.3217, 0, None)
+    assert np.max(np.abs(res["i.out"][:, 0] - exact)) < 1e-12
+    held = np.clip(np.floor(res.time / 0.01 + 1e-9) * 0.01 - 0.3217, 0, None)
+    assert np.max(np.abs(res["hold.out"][:, 0] - held)) < 1e-12

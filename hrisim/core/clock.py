@@ -39,6 +39,9 @@ class Clock:
             raise ValueError(f"{seconds} s is not on the {float(self.base)} s tick grid")
         return value.numerator
 
+    def on_grid(self, seconds: float) -> bool:
+        return (as_fraction(seconds) / self.base).denominator == 1
+
     def time(self, tick) -> float | np.ndarray:
         """Seconds at ``tick`` (an int or an integer array)."""
         return np.asarray(tick, dtype=np.int64) * self.base.numerator / self.base.denominator \

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import sys
-import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -91,15 +90,14 @@ class Run:
             times += [sampling.period, sampling.offset]
         events = sorted({t for n, b in sys_.blocks.items() if n not in sys_.disabled
                          for t in b.time_events() if 0 < t < s.t_end})
-        fixed = self.method in ("rk4", "euler", "casadi-rk4") or not sys_.x.size
-        if fixed:
-            times.append(s.step)
-        self.clock = Clock(times + events)
-        if fixed and float(self.clock.base) < 0.5 * min(s.step, float(Clock(times).base)):
-            warnings.warn(f"timed events at {events} s are off the {s.step:g} s step grid: "
-                          f"fixed steps shrink to {float(self.clock.base):g} s for the whole "
-                          "run; put the events on the grid or use a variable-step method",
-                          stacklevel=4)
+        if self.method in ("rk4", "euler", "casadi-rk4") or not sys_.x.size:
+            # Fixed steps: a timed event off the step grid splits the step it falls in.
+            self.clock = Clock([*times, s.step])
+            self.split_events = [t for t in events if not self.clock.on_grid(t)]
+            events = [t for t in events if self.clock.on_grid(t)]
+        else:
+            self.clock = Clock(times + events)
+            self.split_events = []
         self.end_tick = self.clock.ticks(s.t_end)
         self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
         if not self.log_ticks.size or self.log_ticks[-1] != self.end_tick:
@@ -464,7 +462,7 @@ class Run:
                 t = times[tick]
                 for j in range(n_sub):
                     x_prev, t_prev = x, t + j * h
-                    x = step(t_prev, x, z, self.p, e, h)
+                    x = self._split_step(step, t_prev, x, z, e, h)
                     if self.sys.opaque and not (j == n_sub - 1 and tick + 1 in hits):
                         e = self._opaque_e(t_prev + h, x, z, e)  # (an instant does it itself)
                     fired = self._fixed_events(step, t_prev, h, x_prev, x, z, e) \
@@ -483,6 +481,14 @@ class Run:
                     samples.append(self._sample(times[tick + 1], x, z, e))
                 bar.update(1)
         return self._trace(samples, self.method, x, z)
+
+    def _split_step(self, step, t, x, z, e, h):
+        """One fixed step, split at the timed events that fall inside it."""
+        for t_event in self.split_events:
+            if t < t_event < t + h:
+                x = step(t, x, z, self.p, e, t_event - t)
+                h, t = t + h - t_event, t_event
+        return step(t, x, z, self.p, e, h)
 
     def _fixed_events(self, step, t0, h, x0, x1, z, e):
         """Locate a crossing inside one step by bisection on the step length."""
@@ -543,18 +549,21 @@ class Run:
         mask_seq = self._mask_sequence(ticks + 1)
         times_seq = self.clock.time(ticks)[None, :]
         runners = self.sys.cached(("runners", n_sub), dict)
-        xz, parts = np.concatenate([x0, z0]), []
-        for start in range(0, n, self.CHUNK):
-            m = min(self.CHUNK, n - start)
-            if m not in runners:
-                runners[m] = tick_fn.mapaccum(f"run{m}", m)
-            block = slice(start, start + m)
-            out = runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
-                             mask_seq[:, block]).full()
+        split = sorted({int(t // float(self.clock.base)) for t in self.split_events})
+        xz, parts, start = np.concatenate([x0, z0]), [], 0
+        while start < n and np.all(np.isfinite(xz)):
+            if split and split[0] == start:  # a tick with a timed event inside it
+                out = self._split_tick(split.pop(0), n_sub, xz, e_seq, mask_seq)
+            else:
+                m = min(self.CHUNK, n - start, (split[0] if split else n) - start)
+                if m not in runners:
+                    runners[m] = tick_fn.mapaccum(f"run{m}", m)
+                block = slice(start, start + m)
+                out = runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
+                                 mask_seq[:, block]).full()
             parts.append(out)
             xz = out[:, -1]
-            if not np.all(np.isfinite(xz)):
-                break
+            start += out.shape[1]
         states = np.column_stack(parts) if parts else np.zeros((xz.size, 0))
         nx = sys_.x.size
         done = states.shape[1]
@@ -568,6 +577,22 @@ class Run:
         samples = [(self.clock.time(sel)[None, :], all_x[:, sel], all_z[:, sel], e_all[:, sel],
                     self.p.reshape(-1, 1))]
         return self._trace(samples, "casadi-rk4", all_x[:, -1], all_z[:, -1])
+
+    def _split_tick(self, tick: int, n_sub: int, xz, e_seq, mask_seq) -> np.ndarray:
+        """The tick holding an off-grid timed event, stepped in Python with the step split
+        there, then the discrete updates due at its end (as the compiled tick does)."""
+        step = self.sys.cached(("step fast", False), lambda: FastFunction(
+            self._step_function(False)))
+        nx = self.sys.x.size
+        x, z, e = xz[:nx], xz[nx:], e_seq[:, tick]
+        h = float(self.clock.base) / n_sub
+        t = self.clock.time(tick)
+        for j in range(n_sub):
+            x = self._split_step(step, t + j * h, x, z, e, h)
+        if z.size:
+            znext = self.f_znext(self.clock.time(tick + 1), x, z, self.p, e)
+            z = np.where(mask_seq[:, tick] > 0.5, znext, z)
+        return np.concatenate([x, z])[:, None]
 
     def _table_sequence(self, ticks: np.ndarray, e0: np.ndarray) -> np.ndarray:
         seq = np.repeat(e0[:, None], len(ticks), axis=1)
