@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from .wiring import parse_signal
 from .yamlio import line_of
 
 _CACHE: dict[str, System] = {}
+COMPILED_FALLBACK = {"cvodes": "scipy", "casadi-rk4": "rk4"}
 
 
 def structure_key(loaded: Loaded, graph: Graph) -> str:
@@ -167,6 +169,15 @@ class Diagram:
             s = SolverSettings.from_mapping({**vars(s), "method": method})
         if step is not None:
             s.step = float(parse(step, "s"))
+        python_blocks = [n for n in self.system.opaque if n not in self.disabled]
+        if method is None and settings is None and python_blocks and \
+                s.method in COMPILED_FALLBACK:
+            # The file asks for a mode that runs inside CasADi, but a block was swapped for
+            # one evaluated in Python (e.g. the plant as an FMU): use the nearest mode that can.
+            warnings.warn(f"{self.path.name}: solver.method {s.method} cannot evaluate "
+                          f"{', '.join(python_blocks)} in Python; using "
+                          f"{COMPILED_FALLBACK[s.method]}", stacklevel=2)
+            s.method = COMPILED_FALLBACK[s.method]
         names = [f"{b}.{p}" for b, p in self.system.y.slots] if log == "all" else \
             (self._signals(log, "--log") if log else self.log)
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
