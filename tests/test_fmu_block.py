@@ -3,6 +3,7 @@
 import math
 import os
 import shutil
+import warnings
 import zipfile
 from pathlib import Path
 from types import SimpleNamespace
@@ -350,3 +351,19 @@ def test_model_tunables_reach_the_fmu(plant_fmu):
     np.testing.assert_allclose(qddot, expected, rtol=1e-12)
     default = arm_model(ROBOT).eval("fd", Q0, np.zeros(3), np.zeros(3))
     assert not math.isclose(qddot[0], default[0])
+
+
+@pytest.mark.parametrize("name, variant", [("joint_pd", "tuned"), ("nullspace", "avoidance"),
+                                           ("collision", "clean")])
+def test_every_scenario_runs_with_an_me_plant_fmu(name, variant):
+    """A diagram that pins a compiled solver falls back to one that can call the FMU."""
+    path = JOINT_PD.parent / f"{name}.yaml"
+    native = load(path, variant).simulate(t_end=2, log=["robot.q"])
+    fmu = load(path, variant, set={"robot.implementation": "fmu",
+                                   "robot.fmu_interface": "me"})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = fmu.simulate(t_end=2, log=["robot.q"])
+    if load(path, variant).settings.method in ("cvodes", "casadi-rk4"):
+        assert any("cannot evaluate robot" in str(w.message) for w in caught)
+    assert np.max(np.abs(res["robot.q"] - native["robot.q"])) < 1e-6
