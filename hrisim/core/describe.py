@@ -6,7 +6,7 @@ import inspect
 
 import numpy as np
 
-from .block import REQUIRED
+from .block import REQUIRED, TableSource
 from .registry import block_types
 
 
@@ -59,7 +59,8 @@ def describe_diagram(d) -> str:
         rate = block.sampling
         kind = (f"discrete, period {rate.period:g} s, offset {rate.offset:g} s" if rate
                 else "continuous" if block.d.x0.size else "static")
-        flags = [] if block.symbolic else ["opaque"]
+        flags = [] if block.symbolic else \
+            ["table, drawn up front" if isinstance(block, TableSource) else "evaluated in Python"]
         if name in d.disabled:
             flags.append("DISABLED (outputs read 0)")
         lines.append(f"  {name:24s} {block.type_name:20s} {kind}"
