@@ -251,7 +251,7 @@ class Run:
     def _bar(self, total: int):
         from tqdm import tqdm
 
-        return tqdm(total=total, disable=not self.progress, unit="seg", leave=False,
+        return tqdm(total=total, disable=not self.progress, unit="step", leave=False,
                     desc="simulating")
 
     def _trace(self, samples: list, method: str, x, z) -> Trace:
@@ -551,19 +551,21 @@ class Run:
         runners = self.sys.cached(("runners", n_sub), dict)
         split = sorted({int(t // float(self.clock.base)) for t in self.split_events})
         xz, parts, start = np.concatenate([x0, z0]), [], 0
-        while start < n and np.all(np.isfinite(xz)):
-            if split and split[0] == start:  # a tick with a timed event inside it
-                out = self._split_tick(split.pop(0), n_sub, xz, e_seq, mask_seq)
-            else:
-                m = min(self.CHUNK, n - start, (split[0] if split else n) - start)
-                if m not in runners:
-                    runners[m] = tick_fn.mapaccum(f"run{m}", m)
-                block = slice(start, start + m)
-                out = runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
-                                 mask_seq[:, block]).full()
-            parts.append(out)
-            xz = out[:, -1]
-            start += out.shape[1]
+        with self._bar(n) as bar:
+            while start < n and np.all(np.isfinite(xz)):
+                if split and split[0] == start:  # a tick with a timed event inside it
+                    out = self._split_tick(split.pop(0), n_sub, xz, e_seq, mask_seq)
+                else:
+                    m = min(self.CHUNK, n - start, (split[0] if split else n) - start)
+                    if m not in runners:
+                        runners[m] = tick_fn.mapaccum(f"run{m}", m)
+                    block = slice(start, start + m)
+                    out = runners[m](xz, times_seq[:, block], self.p, e_seq[:, block],
+                                     mask_seq[:, block]).full()
+                parts.append(out)
+                xz = out[:, -1]
+                start += out.shape[1]
+                bar.update(out.shape[1])
         states = np.column_stack(parts) if parts else np.zeros((xz.size, 0))
         nx = sys_.x.size
         done = states.shape[1]
