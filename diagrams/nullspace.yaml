@@ -12,7 +12,8 @@
 # each other, a singularity (m_kin = l1 l2 |sin q2| -> 0).
 #   no_avoidance  reaches the target folded, m_kin ~ 0 (fig. 14)
 #   avoidance     tau_n2 = -k_s m_kin (m_kin - alpha) cot q2 for m_kin <= alpha = 0.08,
-#                 k_s = 10000: keeps m_kin above alpha and still reaches the target (fig. 15)
+#                 k_s = 10000: pushes m_kin back above alpha (q_i itself has m_kin 0.056)
+#                 and still reaches the target; it ends at 0.091 (fig. 15)
 description: Impedance control to [0.3, 0] m with nullspace damping, with and without
   singularity avoidance (figs. 14-15)
 
