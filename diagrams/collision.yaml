@@ -53,7 +53,6 @@ blocks:
     model: robots/planar3.yaml
     K_I: 10
     friction: 1                               # the plant's friction model
-    q0: "[-60, -30, 20] deg"                  # the robot's initial state (p_hat(0) = 0)
 
 connections:
   - robot.q -> impedance.q

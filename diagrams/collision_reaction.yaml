@@ -69,7 +69,6 @@ blocks:
     model: robots/planar3.yaml
     K_I: 10
     friction: 1                                    # the plant's friction model
-    q0: "[-60, -30, 20] deg"
   monitor:
     type: CollisionMonitor
     threshold: 0.5                                 # N m, on any joint

@@ -24,8 +24,7 @@ blocks:
     type: JointPD
     model: robots/planar3.yaml
     Kp: 18
-    zeta: 1
-    q_design: "[-60, -30, 20] deg"          # the robot's q0
+    zeta: 1                                 # Kd designed where the arm starts (q_i)
     q_des: [0, 0, 0]
   motors: {type: Sum, signs: "++"}          # tau = tau_pd + g(q)
 

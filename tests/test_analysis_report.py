@@ -120,8 +120,9 @@ def test_linearised_A_equals_closed_form_and_modes_at_zeta(zeta):
 
 def test_analyze_at_another_configuration(tmp_path):
     _invoke(analyze, [str(DIAGRAMS / "joint_pd_zeta.yaml"), "--variant", "zeta1",
-                      "--at", "robot.q0=[-40, -10, 30] deg", "--no-simulation",
-                      "--out", str(tmp_path)])
+                      "--at", "robot.q0=[-40, -10, 30] deg",
+                      "--at", "pd.q_design=[-60, -30, 20] deg",  # keep the design at q_i
+                      "--no-simulation", "--out", str(tmp_path)])
     joint = json.loads((tmp_path / "analysis.json").read_text())["sections"]["joint"]
     case = joint["numbers"]["without_friction"]
     np.testing.assert_allclose(case["q_rad"], np.deg2rad([-40, -10, 30]), atol=1e-9)

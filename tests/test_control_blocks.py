@@ -143,10 +143,18 @@ def test_non_scalar_kp_gives_modes_at_exactly_zeta():
 def test_joint_pd_parameter_errors():
     with pytest.raises(ParamError, match="either Kd or zeta"):
         make_block("JointPD", Kp=18, Kd=12, zeta=1, q_design=0)
-    with pytest.raises(ParamError, match="q_design"):
-        make_block("JointPD", Kp=18, zeta=1)
     with pytest.raises(ParamError):
         make_block("JointPD", Kp=[1, 2], Kd=1)
+
+
+def test_joint_pd_designs_at_the_start_without_q_design():
+    """q_design defaults to where the arm starts: the input q at t = 0 (the plant's q0)."""
+    block = make_block("JointPD", Kp=18, zeta=1)
+    assert block.d.starts_from_inputs
+    block.start_from({"q": Q_I, "qdot": np.zeros(3), "q_des": np.zeros(3)})
+    expected = design_damping(ARM.eval("M", Q_I), 18 * np.eye(3), 1.0)
+    np.testing.assert_allclose(block.tunables()["Kd"], expected, rtol=1e-12)
+    assert not make_block("JointPD", Kp=18, zeta=1, q_design=Q_I.tolist()).d.starts_from_inputs
 
 
 def test_continuous_observer_equations():

@@ -257,3 +257,15 @@ def test_loop_through_the_observer_is_not_algebraic(tmp_path):
     path = write_diagram(tmp_path / "loop.yaml", blocks, connections, {"t_end": 0.2})
     res = load(path).simulate()
     assert np.abs(res["observer.r"]).max() < 1e-6
+
+
+def test_designed_damping_follows_the_start_configuration():
+    """joint_pd_zeta gives no q_design: Kd is designed where the arm starts."""
+    from hrisim.analysis.damping import design_damping
+
+    for q0 in ([-60, -30, 20], [-40, -10, 30]):
+        d = load(DIAGRAMS / "joint_pd_zeta.yaml", "zeta1", set={"robot.q0": f"{q0} deg"})
+        pd = d.blocks["pd"]
+        M = pd.model.eval("M", np.deg2rad(q0))
+        np.testing.assert_allclose(pd.tunables()["Kd"], design_damping(M, 18 * np.eye(3), 1.0),
+                                   rtol=1e-12)

@@ -301,7 +301,7 @@ def joint_section(ctx: Context) -> Section | None:
                 ", without gravity compensation."))
     zeta = ctrl.p["zeta"]
     if zeta is not None:
-        q_design = np.asarray(ctrl.per_joint("q_design"), dtype=float)
+        q_design = np.asarray(ctrl.q_design, dtype=float)
         designed = design_damping(arm.model.eval("M", q_design), ctrl.Kp, float(zeta))
         numbers.update(zeta_design=float(zeta), q_design_rad=q_design, Kd_designed=designed,
                        Kd_block_minus_designed_max=float(np.max(np.abs(designed - ctrl.Kd))))

@@ -54,7 +54,8 @@ class JointPD(RobotBlock):
 
     Equation: tau = Kp (q_d - q) - Kd qdot, q_d = q_des (parameter) + q_des (input).
     Kp and Kd are a scalar (k I), a vector (diagonal) or an n x n matrix. With ``zeta`` the
-    damping is designed instead of given, at the configuration ``q_design``:
+    damping is designed instead of given, at the configuration ``q_design`` (default: where
+    the arm starts, the value of the input q at t = 0, i.e. the plant's q0):
     Kd = design_damping(M(q_design), Kp, zeta), which is 2 zeta sqrtm(M Kp) for a scalar Kp
     (eq. 6) and gives every mode of M e'' + Kd e' + Kp e = 0 the ratio zeta for any Kp.
     """
@@ -68,8 +69,8 @@ class JointPD(RobotBlock):
                     "N*m*s/rad"),
         "q_des": Param(0.0, "desired joint angles (added to the q_des input)", "rad"),
         "zeta": Param(None, "damping ratio: design Kd from M(q_design) and Kp"),
-        "q_design": Param(None, "configuration where Kd is designed (with zeta; usually the "
-                          "robot's q0)", "rad"),
+        "q_design": Param(None, "configuration where Kd is designed (with zeta; default: "
+                          "the input q at t = 0, the robot's q0)", "rad"),
     }
 
     def declare(self):
@@ -80,26 +81,33 @@ class JointPD(RobotBlock):
         zeta, Kd = self.p["zeta"], self.p["Kd"]
         if (zeta is None) == (Kd is None):
             raise ParamError("Kd", "give either Kd or zeta (to design Kd)",
-                             "e.g. Kd: 12, or zeta: 1 with q_design: the robot's q0")
+                             "e.g. Kd: 12, or zeta: 1")
+        self.q_design = None if self.p["q_design"] is None else self.per_joint("q_design")
         if zeta is None:
             self.Kd = self.gain("Kd")
         else:
             if np.size(zeta) != 1 or float(zeta) < 0:
                 raise ParamError("zeta", "zeta must be one non-negative number", "e.g. 1")
-            if self.p["q_design"] is None:
-                raise ParamError("q_design", "designing Kd from zeta needs q_design",
-                                 "give the configuration, e.g. the robot's q0")
-            M = self.model.eval("M", self.per_joint("q_design"))
-            try:
-                self.Kd = design_damping(M, self.Kp, float(zeta))
-            except ValueError as exc:
-                raise ParamError("Kp", str(exc), "give a symmetric positive definite Kp") \
-                    from exc
+            self.Kd = np.zeros((n, n))  # designed once q_design is known
+            if self.q_design is not None:
+                self._design(self.q_design)
+            self.d.starts_from_inputs = self.q_design is None
         self.d.inputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s"),
                          "q_des": Port(n, "rad", default=0.0,
                                        doc="reference, added to the parameter q_des")}
         self.d.outputs = {"tau": Port(n, "N*m")}
         self.d.feedthrough = {"tau": ("q", "qdot", "q_des")}
+
+    def _design(self, q_design: np.ndarray) -> None:
+        try:
+            self.Kd = design_damping(self.model.eval("M", q_design), self.Kp,
+                                     float(self.p["zeta"]))
+        except ValueError as exc:
+            raise ParamError("Kp", str(exc), "give a symmetric positive definite Kp") from exc
+        self.q_design = np.asarray(q_design, dtype=float)
+
+    def start_from(self, u0):
+        self._design(u0["q"])
 
     def tunables(self):
         return {**self.model_tunables(), "Kp": self.Kp, "Kd": self.Kd, "q_des": self.q_des}

@@ -23,7 +23,7 @@ class MomentumObserver(RobotBlock):
 
         r          = K_I (p - p_hat)                                      (eq. 25)
         dp_hat/dt  = tau - f qdot + C^T(q, qdot) qdot - g(q) + r          (eq. 24)
-        p_hat(0)   = M(q0) qdot0  (so r(0) = 0 when q0, qdot0 are the robot's; 0 at rest)
+        p_hat(0)   = M(q0) qdot0, q0 and qdot0 by default the inputs at t = 0 (so r(0) = 0)
 
     With the plant M qdd + C qdot + g = tau + tau_ext - f qdot and dM/dt = C + C^T this gives
     dr/dt = K_I (tau_ext - r) per joint (eq. 27). ``friction`` is the f the observer models;
@@ -51,8 +51,9 @@ class MomentumObserver(RobotBlock):
         "friction": Param(0.0, "viscous friction f the observer models (as in the plant)",
                           "N*m*s/rad"),
         "period": Param(None, "sample period (null: continuous observer)", "s"),
-        "q0": Param(0.0, "the robot's initial joint angles (for p_hat(0))", "rad"),
-        "qdot0": Param(0.0, "the robot's initial joint rates (for p_hat(0))", "rad/s"),
+        "q0": Param(None, "joint angles for p_hat(0) (default: the input q at t = 0)", "rad"),
+        "qdot0": Param(None, "joint rates for p_hat(0) (default: the input qdot at t = 0)",
+                       "rad/s"),
     }
 
     def declare(self):
@@ -62,7 +63,8 @@ class MomentumObserver(RobotBlock):
         if np.any(self.K_I <= 0):
             raise ParamError("K_I", "the observer gain must be positive", "e.g. K_I: 10")
         self.friction = self.per_joint("friction")
-        p0 = self.model.eval("M", self.per_joint("q0")) @ self.per_joint("qdot0")
+        p0 = self._momentum({"q": self._start("q0", n), "qdot": self._start("qdot0", n)})
+        self.d.starts_from_inputs = self.p["q0"] is None or self.p["qdot0"] is None
         self.d.inputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s"),
                          "tau": Port(n, "N*m", doc="commanded motor torque")}
         self.d.outputs = {"r": Port(n, "N*m", doc="estimated external joint torque"),
@@ -78,6 +80,20 @@ class MomentumObserver(RobotBlock):
             self.d.sampling = Sampling(self.period)
             self.d.z0 = np.concatenate([p0, np.zeros(n + 2)])
             self.d.feedthrough = {"r": (), "F_hat": ()}
+
+    def _start(self, name: str, n: int) -> np.ndarray:
+        return np.zeros(n) if self.p[name] is None else self.per_joint(name)
+
+    def _momentum(self, u0) -> np.ndarray:
+        return self.model.eval("M", u0["q"]) @ u0["qdot"]
+
+    def start_from(self, u0):
+        start = {"q": self._start("q0", self.n), "qdot": self._start("qdot0", self.n)}
+        for port, name in (("q", "q0"), ("qdot", "qdot0")):
+            if self.p[name] is None:
+                start[port] = u0[port]
+        state = self.d.x0 if self.p["period"] is None else self.d.z0
+        state[: self.n] = self._momentum(start)
 
     def tunables(self):
         return {**self.model_tunables(), "K_I": self.K_I, "friction": self.friction}

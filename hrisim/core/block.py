@@ -75,6 +75,7 @@ class Declaration:
     x0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     z0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sampling: Sampling | None = None
+    starts_from_inputs: bool = False  # call start_from with the inputs at t = 0
 
 
 class Block:
@@ -165,6 +166,12 @@ class Block:
 
     def sized(self) -> None:
         """Called once ``in_size`` and ``out_size`` are known (e.g. to size a held state)."""
+
+    def start_from(self, u0: dict[str, np.ndarray]) -> None:
+        """Called once the diagram is built, when ``d.starts_from_inputs`` is set, with the
+        values of the inputs at t = 0 (before any sample instant, noise sources at zero): for
+        a block that sets a parameter or its initial state from where the system starts
+        (e.g. a gain designed there)."""
 
     def time_events(self) -> list[float]:
         """Instants where an output jumps in time (the integrator stops exactly there)."""

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .block import ParamError
 from .errors import DiagramError, Problem, did_you_mean
 from .graph import Graph, check
 from .loader import Loaded, inner_output, parse_override, read_diagram
@@ -73,8 +74,25 @@ class Diagram:
             _CACHE[key] = System(graph, set(), loaded.places)
         self.system = _CACHE[key]
         self.disabled = set(loaded.disabled)
+        self._start_blocks()
         self.plots = list(data.get("plots") or [])
         self.events = list(data.get("events") or [])
+
+    def _start_blocks(self) -> None:
+        """Give the blocks that ask for it (``start_from``) their inputs at t = 0."""
+        names = [n for n, b in self.blocks.items()
+                 if n not in self.disabled and b.d.starts_from_inputs]
+        if not names:
+            return
+        self.system.blocks, self.system.disabled = self.blocks, self.disabled
+        try:
+            y = Run(self.system, self.settings, self.system.p0(), progress=False,
+                    log_keys=[]).initial_outputs()
+            for name in names:
+                self.blocks[name].start_from(self.system.input_values(y, name))
+        except ParamError as exc:  # e.g. an FMU that fails to start
+            raise DiagramError([Problem(*self.loaded.places[name], name, str(exc), exc.fix)
+                                for name in names[:1]]) from exc
 
     # -- names ---------------------------------------------------------------------------------
     def resolve_signal(self, text: str) -> tuple[str, str]:

@@ -204,6 +204,19 @@ class Run:
             for name in sys_.opaque:
                 sys_.blocks[name].stop()
 
+    def initial_outputs(self) -> np.ndarray:
+        """Every output at t = 0 from the initial state, before any sample instant, with
+        table sources (noise) at zero: where the system starts, not its first measurement."""
+        x, z = self.sys.x0(), self.sys.z0()
+        e = np.zeros(self.sys.e.size)
+        for name in self.sys.opaque:
+            self.sys.blocks[name].start(0.0)
+        try:
+            return self._y(0.0, x, z, self._opaque_e(0.0, x, z, e))
+        finally:
+            for name in self.sys.opaque:
+                self.sys.blocks[name].stop()
+
     def _initial(self):
         x, z = self.sys.x0(), self.sys.z0()
         e = self._table_e(0, np.zeros(self.sys.e.size))

@@ -223,5 +223,18 @@ class System:
             start += size
         return out
 
+    def input_values(self, y: np.ndarray, name: str) -> dict[str, np.ndarray]:
+        """The inputs of block ``name``, by port, read from a numeric vector of all outputs."""
+        values = {}
+        for port in self.blocks[name].d.inputs:
+            if (name, port) in self.graph.defaulted:
+                size = len(self.graph.drivers[(name, port)])
+                values[port] = np.broadcast_to(self.blocks[name].d.inputs[port].default,
+                                               (size,)).astype(float)
+            else:
+                values[port] = np.array([y[self.y.slots[(b, o)].start + i]
+                                         for b, o, i in self.graph.drivers[(name, port)]])
+        return values
+
     def signal(self, y: np.ndarray, block: str, port: str) -> np.ndarray:
         return y[..., self.y.slots[(block, port)].slice]
