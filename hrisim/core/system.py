@@ -1,9 +1,10 @@
-"""The compiled diagram: every symbolic block fused into one CasADi function.
+"""The compiled diagram: every symbolic block fused into one set of CasADi expressions.
 
-``main(t, x, z, p, e) -> (y, xdot, znext)`` where ``x`` holds all continuous states, ``z`` all
-discrete states, ``p`` every tunable parameter (so a variant or ``--set`` does not rebuild it),
-``e`` the outputs of blocks that are not symbolic (tables and opaque blocks) and ``y`` every
-output port of every block. Exact Jacobians of ``main`` give the linearisation.
+``Y``, ``XDOT`` and ``ZNEXT`` are functions of the symbols ``(t, x, z, p, e)``: ``x`` holds
+all continuous states, ``z`` all discrete states, ``p`` every tunable parameter (so a variant
+or ``--set`` does not rebuild anything), ``e`` the outputs of blocks that are not symbolic
+(tables and opaque blocks); ``Y`` stacks every output port of every block. The solvers build
+their functions from these expressions, and their exact Jacobians give the linearisation.
 """
 
 from __future__ import annotations
@@ -188,9 +189,6 @@ class System:
         self.XDOT = ca.vertcat(*xdot) if xdot else ca.SX(0, 1)
         self.ZNEXT = ca.vertcat(*znext) if znext else ca.SX(0, 1)
         args = [t, X, Z, P, E, W] if self.w.size else [t, X, Z, P, E]
-        names = ["t", "x", "z", "p", "e", "w"][: len(args)]
-        self.main = ca.Function("diagram", args, [Y, self.XDOT, self.ZNEXT], names,
-                                ["y", "xdot", "znext"])
         self.opaque_inputs = {}
         for name in self.opaque:
             ports = list(self.blocks[name].d.inputs)
