@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from .core.errors import DiagramError, SimulationError
+from .core.units import UnitError, parse
 
 EXIT_INVALID = 2
 EXIT_FAILED = 1
@@ -63,6 +64,13 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
     from .core.plotting import check_plots
     from .core.results import atomic_directory, manifest
 
+    for option, value in (("--t-end", t_end), ("--step", step)):
+        try:
+            if value is not None and not float(parse(value, "s")) > 0:
+                raise UnitError(f"{value} is not a positive time")
+        except UnitError as exc:
+            _fail(Exception(f"{option} {value}: {exc}; give a time such as 5 or '2 ms'"),
+                  EXIT_INVALID)
     d = _load(diagram, variant, sets)
     out = Path(out_dir or Path("out") / (Path(diagram).stem + (f"-{variant}" if variant else "")))
     start = time.perf_counter()
@@ -70,7 +78,7 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
         if not no_plots:
             check_plots(d)
         result = d.simulate(t_end=t_end, method=method, step=step, log=log_all)
-    except DiagramError as exc:
+    except (DiagramError, UnitError) as exc:  # bad input: nothing has run
         _fail(exc, EXIT_INVALID)
     except (SimulationError, ValueError) as exc:
         import json

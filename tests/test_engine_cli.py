@@ -94,3 +94,10 @@ def test_run_with_a_bad_method_exits_2(tmp_path):
     result = hrisim_cli("run", diagram("msd.yaml"), "--out", tmp_path / "o", "--method", "rk5")
     assert result.exit_code == 2
     assert "'rk5' is not a method" in result.stderr
+
+
+def test_a_bad_end_time_is_refused_before_anything_runs(tmp_path):
+    out = tmp_path / "never"
+    result = hrisim_cli("run", diagram("msd.yaml"), "--t-end", "abc", "--out", out)
+    assert result.exit_code == 2 and "--t-end abc" in result.output
+    assert not out.exists()
