@@ -61,7 +61,6 @@ def main():
 @click.option("--log", "log_all", type=click.Choice(["all"]), help="log every output port")
 def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all):
     """Simulate DIAGRAM and write signals.npz, signals.csv, manifest.json and plots."""
-    from .core.plotting import check_plots
     from .core.results import atomic_directory, manifest
 
     for option, value in (("--t-end", t_end), ("--step", step)):
@@ -75,8 +74,6 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
     out = Path(out_dir or Path("out") / (Path(diagram).stem + (f"-{variant}" if variant else "")))
     start = time.perf_counter()
     try:
-        if not no_plots:
-            check_plots(d)
         result = d.simulate(t_end=t_end, method=method, step=step, log=log_all)
     except (DiagramError, UnitError) as exc:  # bad input: nothing has run
         _fail(exc, EXIT_INVALID)

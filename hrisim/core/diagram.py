@@ -18,6 +18,7 @@ from .block import ParamError
 from .errors import DiagramError, Problem, did_you_mean
 from .graph import Graph, check
 from .loader import Loaded, inner_output, parse_override, read_diagram
+from .plotting import check_plots
 from .settings import SolverSettings
 from .simulate import Event, Run
 from .system import System
@@ -65,6 +66,12 @@ class Diagram:
                 [f"{b}.{p}" for b, block in self.blocks.items() for p in block.d.outputs]
         except DiagramError as exc:
             problems += exc.problems
+        self.plots = data.get("plots") or []
+        self.events = data.get("events") or []
+        try:
+            check_plots(self)
+        except DiagramError as exc:
+            problems += exc.problems
         if problems:
             raise DiagramError(problems)
         self.description = str(data.get("description", "")).strip()
@@ -75,8 +82,6 @@ class Diagram:
         self.system = _CACHE[key]
         self.disabled = set(loaded.disabled)
         self._start_blocks()
-        self.plots = list(data.get("plots") or [])
-        self.events = list(data.get("events") or [])
 
     def _start_blocks(self) -> None:
         """Give the blocks that ask for it (``start_from``) their inputs at t = 0."""
@@ -196,8 +201,13 @@ class Diagram:
                           f"{', '.join(python_blocks)} in Python; using "
                           f"{COMPILED_FALLBACK[s.method]}", stacklevel=2)
             s.method = COMPILED_FALLBACK[s.method]
-        names = [f"{b}.{p}" for b, p in self.system.y.slots] if log == "all" else \
-            (self._signals(log, "--log") if log else self.log)
+        if log == "all":
+            names = [f"{b}.{p}" for b, p in self.system.y.slots]
+        elif log:
+            names = self._signals(log, "--log")
+        else:  # the diagram's log, and whatever its plots draw
+            plotted = [n for spec in self.plots for n in spec.get("signals", [])]
+            names = list(dict.fromkeys(self.log + self._signals(plotted, "plots")))
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
         keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
