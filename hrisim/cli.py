@@ -140,12 +140,14 @@ def graph(diagram, variant, sets, output):
 @main.command(name="reproduce")
 @click.option("--out", "out_dir", default="out/report", show_default=True,
               type=click.Path(file_okay=False), help="directory for the figures and index.html")
-def reproduce_command(out_dir):
+@click.option("--diagrams", "diagrams", type=click.Path(file_okay=False, exists=True),
+              help="folder of the scenario diagrams (default: the repository's diagrams/)")
+def reproduce_command(out_dir, diagrams):
     """Run every scenario of the report's section 3; write figures and index.html."""
-    from .reproduce import reproduce
+    from .reproduce import DIAGRAMS, reproduce
 
     try:
-        summary = reproduce(out_dir)
+        summary = reproduce(out_dir, Path(diagrams) if diagrams else DIAGRAMS)
     except DiagramError as exc:
         _fail(exc, EXIT_INVALID)
     except SimulationError as exc:
