@@ -310,8 +310,3 @@ def _resolve_exports(out: Loaded) -> None:
     """Rewrite wires that end at a subsystem's exported port to the inner block's port."""
     out.wires = [Wire(inner_output(out, wire.src), dst, wire.file, wire.line)
                  for wire in out.wires for dst in _inner_inputs(out, wire.dst)]
-
-
-def raise_problems(problems: list[Problem]) -> None:
-    if problems:
-        raise DiagramError(problems)

@@ -43,8 +43,6 @@ class Trace:
     y: np.ndarray
     events: list[tuple[str, float]]
     method: str
-    x_end: np.ndarray
-    z_end: np.ndarray
     columns: dict  # (block, port) -> columns of y
 
 
@@ -267,11 +265,11 @@ class Run:
         return tqdm(total=total, disable=not self.progress, unit="step", leave=False,
                     desc="simulating")
 
-    def _trace(self, samples: list, method: str, x, z) -> Trace:
+    def _trace(self, samples: list, method: str) -> Trace:
         """Evaluate the logged outputs at the recorded samples in one mapped call."""
         n = sum(block[0].shape[1] for block in samples)
         if not n:
-            return Trace(np.zeros(0), np.zeros((0, 0)), self.fired, method, x, z, {})
+            return Trace(np.zeros(0), np.zeros((0, 0)), self.fired, method, {})
         def widen(a, k):  # shared z, e, p (one column) repeated for the block's samples
             return a if a.shape[1] == k else np.repeat(a, k, axis=1)
 
@@ -292,7 +290,7 @@ class Run:
             k = int(np.argmax(~np.all(np.isfinite(y), axis=1)))
             self.p = ps[:, k]
             raise SimulationError(self._culprit(float(t[0, k]), xs[:, k], zs[:, k], es[:, k]))
-        return Trace(t.reshape(-1), y.reshape(n, -1), self.fired, method, x, z, columns)
+        return Trace(t.reshape(-1), y.reshape(n, -1), self.fired, method, columns)
 
     def _log_function(self):
         """The logged outputs as one function (cached per selection), and their columns."""
@@ -364,7 +362,7 @@ class Run:
                     samples.append(self._sample(t_stop, x, z, e))
                     break
                 bar.update(1)
-        return self._trace(samples, "scipy", x, z)
+        return self._trace(samples, "scipy")
 
     def _scipy_segment(self, solve_ivp, t0, t1, x, z, e, t_eval, samples):
         first_bad = []
@@ -425,7 +423,8 @@ class Run:
         """``step(t, x, z, p, e, h) -> x`` for the Python loop: the compiled step, or, with
         opaque continuous states, RK4 stages that re-evaluate those blocks at every stage."""
         if not self.stateful:
-            return FastFunction(self._step_function(euler))
+            return self.sys.cached(("step fast", euler),
+                                   lambda: FastFunction(self._step_function(euler)))
 
         def step(t, x, z, p, e, h):
             def f(ts, xs):
@@ -484,7 +483,7 @@ class Run:
                         t_hit, x_hit, stop = fired
                         if stop:
                             samples.append(self._sample(t_hit, x_hit, z, e))
-                            return self._trace(samples, self.method, x_hit, z)
+                            return self._trace(samples, self.method)
                         rest = t_prev + h - t_hit  # finish the step with the new parameters
                         x = step(t_hit, x_hit, z, self.p, e, rest)
                 self._check(times[tick + 1], x, z, e)
@@ -493,7 +492,7 @@ class Run:
                 if tick + 1 in log:
                     samples.append(self._sample(times[tick + 1], x, z, e))
                 bar.update(1)
-        return self._trace(samples, self.method, x, z)
+        return self._trace(samples, self.method)
 
     def _split_step(self, step, t, x, z, e, h):
         """One fixed step, split at the timed events that fall inside it."""
@@ -591,13 +590,12 @@ class Run:
         sel = self.log_ticks
         samples = [(self.clock.time(sel)[None, :], all_x[:, sel], all_z[:, sel], e_all[:, sel],
                     self.p.reshape(-1, 1))]
-        return self._trace(samples, "casadi-rk4", all_x[:, -1], all_z[:, -1])
+        return self._trace(samples, "casadi-rk4")
 
     def _split_tick(self, tick: int, n_sub: int, xz, e_seq, mask_seq) -> np.ndarray:
         """The tick holding an off-grid timed event, stepped in Python with the step split
         there, then the discrete updates due at its end (as the compiled tick does)."""
-        step = self.sys.cached(("step fast", False), lambda: FastFunction(
-            self._step_function(False)))
+        step = self._numeric_step(False)
         nx = self.sys.x.size
         x, z, e = xz[:nx], xz[nx:], e_seq[:, tick]
         h = float(self.clock.base) / n_sub
@@ -670,4 +668,4 @@ class Run:
                 samples.append(self._samples(inside, path[:, :inside.size], z, e))
             x = path[:, -1]
             self._check(t_b, x, z, e)
-        return self._trace(samples, "cvodes", x, z)
+        return self._trace(samples, "cvodes")
