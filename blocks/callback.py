@@ -35,10 +35,13 @@ class PythonFunction(OpaqueBlock):
             raise ParamError("function", f"cannot import '{path}': {exc}",
                              "write 'package.module:function' of an importable module") from exc
         for key in ("inputs", "outputs"):
-            if not isinstance(self.p[key], dict):
+            ports = self.p[key]
+            if not (isinstance(ports, dict) and all(
+                    isinstance(k, str) and k.isidentifier() and isinstance(n, int)
+                    and not isinstance(n, bool) and n > 0 for k, n in ports.items())):
                 raise ParamError(key, f"{key} must map names to sizes", f"write {key}: {{y: 3}}")
-        self.d.inputs = {k: Port(int(n)) for k, n in self.p["inputs"].items()}
-        self.d.outputs = {k: Port(int(n)) for k, n in self.p["outputs"].items()}
+        self.d.inputs = {k: Port(n) for k, n in self.p["inputs"].items()}
+        self.d.outputs = {k: Port(n) for k, n in self.p["outputs"].items()}
 
     def output_numeric(self, t, u):
         result = self.function(t, **u)

@@ -173,7 +173,8 @@ class Saturation(Block):
 
     type_name = "Saturation"
     summary = "clip out = min(max(in, lower), upper)"
-    params = {"lower": Param(-1.0, "lower limit"), "upper": Param(1.0, "upper limit")}
+    params = {"lower": Param(-1.0, "lower limit (-.inf: none)", infinite=True),
+              "upper": Param(1.0, "upper limit (.inf: none)", infinite=True)}
 
     def declare(self):
         if np.any(self.p["lower"] > self.p["upper"]):

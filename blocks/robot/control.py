@@ -9,6 +9,8 @@ so variants and events can move the target without recompiling.)
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import numpy as np
 from hrisim.analysis.damping import design_damping
@@ -88,6 +90,8 @@ class JointPD(RobotBlock):
         else:
             if np.size(zeta) != 1 or float(zeta) < 0:
                 raise ParamError("zeta", "zeta must be one non-negative number", "e.g. 1")
+            warn_unless_spd(self, "Kp", self.Kp, "a mode without stiffness gets no damping "
+                            "from the zeta design", definite=True)
             self.Kd = np.zeros((n, n))  # designed once q_design is known
             if self.q_design is not None:
                 self._design(self.q_design)
@@ -115,6 +119,23 @@ class JointPD(RobotBlock):
     def output(self, t, x, z, u, p):
         error = p["q_des"] + u["q_des"] - u["q"]
         return {"tau": ca.mtimes(p["Kp"], error) - ca.mtimes(p["Kd"], u["qdot"])}
+
+
+def warn_unless_spd(block: RobotBlock, name: str, gain: np.ndarray, consequence: str,
+                    definite: bool = False) -> None:
+    """Warn when ``gain`` is not symmetric positive semi-definite (``definite``: definite)."""
+    scale = max(float(np.abs(gain).max()), np.finfo(float).tiny)
+    symmetric = np.allclose(gain, gain.T, rtol=0.0, atol=1e-10 * scale)
+    lowest = float(np.linalg.eigvalsh(0.5 * (gain + gain.T)).min())
+    if not symmetric:
+        problem = "is not symmetric"
+    elif lowest < -1e-10 * scale:
+        problem = f"has a negative eigenvalue ({lowest:.3g})"
+    elif definite and lowest <= 1e-10 * scale:
+        problem = "is singular (an eigenvalue is 0)"
+    else:
+        return
+    warnings.warn(f"{block.name}.{name} {problem}: {consequence}", stacklevel=2)
 
 
 def cartesian_gain(block: RobotBlock, name: str) -> np.ndarray:
@@ -151,6 +172,9 @@ class CartesianImpedance(RobotBlock):
     def declare(self):
         self.load_model()
         self.K, self.D = cartesian_gain(self, "K"), cartesian_gain(self, "D")
+        for name, gain in (("K", self.K), ("D", self.D)):
+            warn_unless_spd(self, name, gain, "the impedance is then not a passive spring and "
+                            "damper")
         self.x_des = self.per_joint("x_des", 2)
         self.d.inputs = {"q": Port(self.n, "rad"), "qdot": Port(self.n, "rad/s"),
                          "x_des": Port(2, "m", default=0.0,

@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from hrisim.core.units import UnitError, parse
+from hrisim.core.yamlio import YamlInputError, load_yaml
 
 STANDARD_GRAVITY = 9.81
 _TOP_KEYS = ("name", "gravity", "links")
@@ -157,7 +158,7 @@ def robot_from_mapping(data: dict, source: str) -> ArmParameters:
     """
     if not isinstance(data, dict):
         raise RobotFileError(f"{source}: expected a mapping with keys {', '.join(_TOP_KEYS)}, "
-                             f"got {type(data).__name__}")
+                             f"got {'a list' if isinstance(data, list) else type(data).__name__}")
     for key in data:
         if key not in _TOP_KEYS:
             raise _unknown_key(source, "", key, _TOP_KEYS)
@@ -243,7 +244,10 @@ def load_robot(spec="planar3", base_dir=None) -> ArmParameters:
                              "a path to a .yaml robot file also works.")
     path = _resolve(text, base_dir)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = load_yaml(path)
+    except YamlInputError as exc:
+        line = f":{exc.line}" if exc.line else ""
+        raise RobotFileError(f"{path}{line}: {exc.message}; {exc.fix}") from exc
     except yaml.YAMLError as exc:
         raise RobotFileError(f"{path}: not valid YAML: {exc}") from exc
     return robot_from_mapping(data, str(path))

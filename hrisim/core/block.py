@@ -38,7 +38,9 @@ class Param:
 
     ``kind`` is ``"array"`` (numbers; tunable, they enter the compiled function as inputs),
     ``"text"`` (one of ``choices`` when given), ``"flag"``, ``"count"`` (a non-negative
-    integer; structural) or ``"any"`` (a structural value checked by the block).
+    integer up to ``maximum``; structural) or ``"any"`` (a structural value checked by the
+    block). ``null`` is accepted only by a parameter whose default is ``None`` (it means
+    "none"); an array must be finite unless ``infinite`` allows +-inf (never NaN).
     """
 
     default: Any = REQUIRED
@@ -46,6 +48,8 @@ class Param:
     unit: str | None = None
     kind: str = "array"
     choices: tuple = ()
+    maximum: int = 10_000
+    infinite: bool = False
 
 
 class ParamError(ValueError):
@@ -121,13 +125,21 @@ class Block:
     @staticmethod
     def _convert(key: str, spec: Param, value):
         if value is None:
-            return None
+            if spec.default is None:
+                return None
+            raise ParamError(key, f"{key} is null", f"give a value ({spec.doc}) or leave "
+                             f"{key} out for its default {spec.default!r}")
         if spec.kind == "array":
+            unit = f" in {spec.unit}" if spec.unit else ""
             try:
-                return parse(value, spec.unit)
+                array = parse(value, spec.unit, infinite=spec.infinite)
             except UnitError as exc:
-                unit = f" in {spec.unit}" if spec.unit else ""
                 raise ParamError(key, str(exc), f"give a number or list of numbers{unit}") from exc
+            if array.size == 0 or array.ndim > 2:
+                raise ParamError(key, f"{key} is empty" if array.size == 0 else
+                                 f"{key} has {array.ndim} dimensions",
+                                 f"give a number, a list or a matrix of numbers{unit}")
+            return array
         if spec.kind == "text":
             if not isinstance(value, str) or (spec.choices and value not in spec.choices):
                 raise ParamError(key, f"'{value}' is not a valid {key}",
@@ -142,6 +154,9 @@ class Block:
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ParamError(key, f"'{value}' is not a non-negative integer",
                                  "give a whole number")
+            if value > spec.maximum:
+                raise ParamError(key, f"{key} is {value}; at most {spec.maximum} is allowed",
+                                 f"give a whole number from 0 to {spec.maximum}")
             return value
         return value
 
@@ -248,6 +263,39 @@ def as_matrix(value: np.ndarray, rows: int, cols: int | None = None, name: str =
         return value
     raise ParamError(name, f"{name} has shape {value.shape}; expected a scalar, a {rows}-vector "
                      f"or a {rows}x{cols} matrix", f"give {name} as a scalar or {rows} values")
+
+
+MAX_SIZE = 100_000  # elements of one port or state vector
+MIN_PERIOD = 1e-9  # s: sample instants are exact multiples of a nanosecond grid at the finest
+
+
+def check_declaration(block: Block) -> None:
+    """Refuse a declaration the engine cannot run: ports or states of an unusable size, a
+    sample period that is not a positive finite time.
+
+    Raises
+    ------
+    ParamError
+        Naming the parameter (sampling) or PortError naming the port.
+    """
+    for name, port in {**block.d.inputs, **block.d.outputs}.items():
+        size = port.size
+        if size is not None and (isinstance(size, bool) or not isinstance(size, int)
+                                 or not 0 < size <= MAX_SIZE):
+            raise PortError(name, f"port '{name}' would have size {size!r}",
+                            f"give sizes from 1 to {MAX_SIZE}")
+    for kind, state in (("continuous", block.d.x0), ("discrete", block.d.z0)):
+        if np.size(state) > MAX_SIZE:
+            raise ParamError("", f"{np.size(state)} {kind} states, more than {MAX_SIZE}")
+    sampling = block.d.sampling
+    if sampling is not None:
+        if not (np.isfinite(sampling.period) and sampling.period >= MIN_PERIOD):
+            raise ParamError("period", f"the sample period {sampling.period:g} s must be "
+                             f"finite and at least {MIN_PERIOD:g} s (the resolution of the "
+                             "sample clock)", "give e.g. period: 1 ms")
+        if not (np.isfinite(sampling.offset) and sampling.offset >= 0):
+            raise ParamError("offset", f"the sample offset {sampling.offset:g} s must be >= 0 "
+                             "and finite", "give e.g. offset: 0")
 
 
 class PortError(ValueError):

@@ -16,13 +16,13 @@ import numpy as np
 
 from .block import ParamError
 from .errors import DiagramError, Problem, did_you_mean
+from .events import read_events
 from .graph import Graph, check
 from .loader import Loaded, inner_output, parse_override, read_diagram
-from .plotting import check_plots
+from .plotting import check_plots, plotted_signals
 from .settings import SolverSettings
-from .simulate import Event, Run
+from .simulate import Run
 from .system import System
-from .units import UnitError, parse
 from .wiring import parse_signal
 from .yamlio import line_of
 
@@ -58,7 +58,10 @@ class Diagram:
         data = loaded.data
         try:
             self.settings = SolverSettings.from_mapping(
-                loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None))
+                loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None),
+                loaded.solver_places)
+            problems += self.settings.budget_problems(str(self.path), self._t_end_line(),
+                                                      self._periods())
         except DiagramError as exc:
             problems += exc.problems
         try:
@@ -81,6 +84,8 @@ class Diagram:
             _CACHE[key] = System(graph, set(), loaded.places)
         self.system = _CACHE[key]
         self.disabled = set(loaded.disabled)
+        self.system.blocks, self.system.disabled = self.blocks, self.disabled
+        self._events = read_events(self)
         self._start_blocks()
 
     def _start_blocks(self) -> None:
@@ -111,6 +116,12 @@ class Diagram:
             raise KeyError(f"no signal '{key}'; {did_you_mean(key, names)}")
         return end.block, end.port
 
+    def _t_end_line(self):
+        return line_of(self.loaded.data.get("solver") or {}, "t_end")
+
+    def _periods(self) -> list[float]:
+        return [b.sampling.period for b in self.blocks.values() if b.sampling is not None]
+
     def _signals(self, names, section: str) -> list[str]:
         problems, out = [], []
         for i, text in enumerate(names):
@@ -119,6 +130,8 @@ class Diagram:
                     owner not in self.loaded.subsystems:
                 continue  # a block that failed to build: already reported
             try:
+                if parse_signal(str(text)).index is not None:
+                    raise ValueError(f"'{text}': a log records whole outputs, not elements")
                 block, port = self.resolve_signal(str(text))
                 out.append(f"{block}.{port}")
             except (KeyError, ValueError) as exc:
@@ -137,46 +150,6 @@ class Diagram:
         return {n: b.p["seed"] for n, b in self.blocks.items() if "seed" in b.p}
 
     # -- running -------------------------------------------------------------------------------
-    def _events(self) -> list[Event]:
-        out, problems = [], []
-        file = str(self.path)
-        for i, spec in enumerate(self.events):
-            line = line_of(self.events, i)
-            try:
-                out.append(self._event(spec))
-            except (KeyError, ValueError, UnitError) as exc:
-                problems.append(Problem(file, line, "events", str(exc.args[0]),
-                                        "write {signal: robot.x[1], rising: 0.8, action: stop}"))
-        if problems:
-            raise DiagramError(problems)
-        return out
-
-    def _event(self, spec: dict) -> Event:
-        unknown = set(spec) - {"signal", "rising", "falling", "crossing", "action", "name"}
-        if unknown:
-            raise KeyError(f"unknown event key '{sorted(unknown)[0]}'")
-        end = parse_signal(spec["signal"])
-        block, port = self.resolve_signal(f"{end.block}.{end.port}")
-        slot = self.system.y.slots[(block, port)]
-        index = slot.start + (end.indices(slot.size)[0] if end.index else 0)
-        kinds = [k for k in ("rising", "falling", "crossing") if k in spec]
-        if len(kinds) != 1:
-            raise ValueError("an event needs exactly one of rising, falling, crossing")
-        direction = {"rising": 1, "falling": -1, "crossing": 0}[kinds[0]]
-        action = spec.get("action", "stop")
-        sets = []
-        if isinstance(action, dict):
-            for key, value in (action.get("set") or {}).items():
-                name, _, param = key.rpartition(".")
-                sl = self.system.p.slots.get((name, param))
-                if sl is None:
-                    raise KeyError(f"'{key}' is not a tunable parameter")
-                sets.append((sl.slice, np.asarray(parse(value), dtype=float).reshape(-1)))
-        elif action != "stop":
-            raise ValueError(f"unknown event action '{action}'")
-        return Event(spec.get("name", spec["signal"]), index, float(parse(spec[kinds[0]])),
-                     direction, action == "stop", sets)
-
     def simulate(self, t_end=None, method=None, step=None, log=None, progress=None,
                  settings: SolverSettings | None = None):
         """Run the diagram; returns a :class:`~hrisim.core.results.Result`.
@@ -186,12 +159,13 @@ class Diagram:
         from .results import Result
 
         s = SolverSettings(**vars(settings or self.settings))
-        if t_end is not None:
-            s.t_end = float(parse(t_end, "s"))
-        if method is not None:
-            s = SolverSettings.from_mapping({**vars(s), "method": method})
-        if step is not None:
-            s.step = float(parse(step, "s"))
+        chosen = {k: v for k, v in (("t_end", t_end), ("method", method), ("step", step))
+                  if v is not None}
+        if chosen:
+            s = SolverSettings.from_mapping({**vars(s), **chosen}, "<command line>")
+        budget = s.budget_problems(str(self.path), self._t_end_line(), self._periods())
+        if budget:
+            raise DiagramError(budget)
         python_blocks = [n for n in self.system.opaque if n not in self.disabled]
         if method is None and settings is None and python_blocks and \
                 s.method in COMPILED_FALLBACK:
@@ -206,12 +180,12 @@ class Diagram:
         elif log:
             names = self._signals(log, "--log")
         else:  # the diagram's log, and whatever its plots draw
-            plotted = [n for spec in self.plots for n in spec.get("signals", [])]
+            plotted = [f"{end.block}.{end.port}" for end in plotted_signals(self.plots)]
             names = list(dict.fromkeys(self.log + self._signals(plotted, "plots")))
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
         keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
-        run = Run(self.system, s, self.system.p0(), self._events(), progress, keys)
+        run = Run(self.system, s, self.system.p0(), list(self._events), progress, keys)
         trace = run.run()
         return Result(self, trace, names, s)
 

@@ -72,9 +72,10 @@ def check(loaded: Loaded) -> tuple[Graph, list[Problem]]:
             rejected.add((wire.dst.block, "*"))  # a misspelt port: its block's gaps follow
     for name in loaded.disabled:
         if name not in blocks:
-            problems.append(Problem(str(loaded.path), None, f"disable {name}",
+            file, line = loaded.disabled_places.get(name, (str(loaded.path), None))
+            problems.append(Problem(file, line, f"disable {name}",
                                     f"no block named '{name}'", did_you_mean(name, blocks)))
-    if not _size(loaded, wires, problems):
+    if not _size(loaded, wires, problems, rejected):
         return graph, problems  # an algebraic loop: sizes and drivers would only repeat it
     _drive(loaded, wires, graph, problems, rejected)
     if not problems:
@@ -82,10 +83,11 @@ def check(loaded: Loaded) -> tuple[Graph, list[Problem]]:
     return graph, problems
 
 
-def _size(loaded: Loaded, wires, problems) -> bool:
+def _size(loaded: Loaded, wires, problems, rejected: set) -> bool:
     """Propagate port sizes from outputs to the inputs they drive until nothing changes.
 
-    Returns False when sizing stalls on an algebraic loop (reported as such)."""
+    A wire whose source selection does not fit its output is reported and dropped from
+    ``wires``. Returns False when sizing stalls on an algebraic loop (reported as such)."""
     blocks = loaded.blocks
     incoming: dict[str, list] = {name: [] for name in blocks}
     for wire in wires:
@@ -107,6 +109,15 @@ def _size(loaded: Loaded, wires, problems) -> bool:
                         break
                     size = len(src.indices(blocks[src.block].out_size[src.port])) \
                         if _valid_index(src, blocks) else None
+                bad = [w for w in feeding if _bad_source(w, blocks, problems)]
+                if bad:
+                    for wire in bad:
+                        incoming[name].remove(wire)
+                        wires.remove(wire)
+                        rejected.update({(name, port_name), (name, "*")})
+                    known = False
+                    progressed = True
+                    break
                 if size is None and not feeding and port.default is not None:
                     size = len(port.default) if hasattr(port.default, "__len__") else 1
                 if size is None:
@@ -127,6 +138,12 @@ def _size(loaded: Loaded, wires, problems) -> bool:
                 failed[name] = Problem(file, line, f"{name}.{port}" if port else name,
                                        str(exc), exc.fix)
                 block.out_size = {}
+            except (ValueError, TypeError, ArithmeticError, LookupError) as exc:
+                # sizes the block's own checks did not foresee
+                failed[name] = Problem(*loaded.places[name], name, f"{block.type_name} "
+                                       f"'{name}' cannot take inputs of sizes {in_size}: {exc}",
+                                       f"see 'hrisim blocks {block.type_name}'")
+                block.out_size = {}
             pending.remove(name)
             progressed = True
         if not progressed:
@@ -145,6 +162,20 @@ def _size(loaded: Loaded, wires, problems) -> bool:
             break
     problems.extend(failed.values())
     return True
+
+
+def _bad_source(wire, blocks, problems) -> bool:
+    """Whether ``wire`` selects elements its (sized) source does not have; reported once."""
+    src = wire.src
+    if src.index is None or src.port not in blocks[src.block].out_size:
+        return False
+    try:
+        src.indices(blocks[src.block].out_size[src.port])
+        return False
+    except ValueError as exc:
+        problems.append(Problem(wire.file, wire.line, f"{src} -> {wire.dst}", str(exc),
+                                "use indices from 0 to size-1"))
+        return True
 
 
 def _valid_index(end, blocks) -> bool:

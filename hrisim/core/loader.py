@@ -11,11 +11,12 @@ from pathlib import Path
 
 import yaml
 
-from .block import Block, ParamError, PortError
+from .block import Block, ParamError, PortError, check_declaration
 from .errors import DiagramError, Problem, did_you_mean
 from .registry import import_module, resolve
-from .wiring import Endpoint, parse_connection
-from .yamlio import LineDict, line_of, load_yaml
+from .sections import shaped
+from .wiring import Endpoint, parse_connection, parse_signal
+from .yamlio import LineDict, YamlInputError, line_of, load_yaml, load_yaml_text
 
 TOP_KEYS = {
     "description": "what the diagram shows",
@@ -31,6 +32,7 @@ TOP_KEYS = {
     "variants": "named parameter sets",
 }
 COMMAND_LINE = "<command line>"
+MAX_SUBSYSTEM_DEPTH = 16
 
 
 @dataclass
@@ -56,7 +58,9 @@ class Loaded:
     exports_out: dict[str, Endpoint] = field(default_factory=dict)
     subsystems: set[str] = field(default_factory=set)
     disabled: set[str] = field(default_factory=set)
+    disabled_places: dict[str, tuple[str, int | None]] = field(default_factory=dict)
     solver: dict = field(default_factory=dict)
+    solver_places: dict[str, tuple[str, int | None]] = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
 
 
@@ -67,7 +71,7 @@ def parse_override(text: str) -> tuple[str, object]:
         raise DiagramError([Problem(COMMAND_LINE, None, f"--set {text}",
                                     "expected block.param=value", "e.g. --set pd.Kp=20")])
     try:
-        return key.strip(), yaml.safe_load(value)
+        return key.strip(), load_yaml_text(value)
     except yaml.YAMLError:
         return key.strip(), value.strip()  # e.g. '[-60, -30, 20] deg': read by the unit parser
 
@@ -77,6 +81,7 @@ class _Reader:
 
     def __init__(self, out: Loaded):
         self.out = out
+        self.chain: list[Path] = []  # the files being read, outermost first
 
     def problem(self, file, line, where, message, fix=""):
         self.out.problems.append(Problem(str(file), line, where, message, fix))
@@ -84,12 +89,40 @@ class _Reader:
     # ------------------------------------------------------------------------------------
     def read(self, path: Path, prefix: str, overrides: dict, variant: str | None,
              place: tuple[str, int | None]) -> None:
+        if not self._enter(path, place):
+            return
+        try:
+            self._read(path, prefix, overrides, variant, place)
+        finally:
+            self.chain.pop()
+
+    def _enter(self, path: Path, place) -> bool:
+        """Refuse a subsystem that includes itself (directly or through others)."""
+        resolved = path.resolve()
+        if resolved in self.chain:
+            names = " -> ".join(p.name for p in self.chain[self.chain.index(resolved):])
+            self.problem(place[0], place[1], str(path),
+                         f"the diagram includes itself: {names} -> {path.name}",
+                         "a subsystem cannot contain the diagram it is part of")
+            return False
+        if len(self.chain) >= MAX_SUBSYSTEM_DEPTH:
+            self.problem(place[0], place[1], str(path),
+                         f"subsystems are nested deeper than {MAX_SUBSYSTEM_DEPTH} levels",
+                         "flatten the hierarchy")
+            return False
+        self.chain.append(resolved)
+        return True
+
+    def _read(self, path: Path, prefix: str, overrides: dict, variant: str | None,
+              place: tuple[str, int | None]) -> None:
         data = self._load(path, place)
         if data is None:
             return
+        file = str(path)
+        data, problems = shaped(data, file)
+        self.out.problems.extend(problems)
         if not prefix:
             self.out.data = data
-        file = str(path)
         for key in data:
             if key not in TOP_KEYS:
                 self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
@@ -117,21 +150,34 @@ class _Reader:
         self._connections(path, prefix, data)
         self._ports(path, prefix, data)
 
-    def _load(self, path: Path, place):
+    def _load(self, path: Path, place, what: str = "a diagram file"):
         if not path.is_file():
             self.problem(place[0], place[1], str(path), f"file not found: {path}",
                          "check the path (relative paths start at the including file)")
             return None
         try:
             data = load_yaml(path)
+        except YamlInputError as exc:
+            self.problem(path, exc.line, "", exc.message, exc.fix)
+            return None
+        except OSError as exc:
+            self.problem(place[0], place[1], str(path), f"cannot read {path}: {exc.strerror}",
+                         "check the file's permissions")
+            return None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             self.problem(path, mark.line + 1 if mark else None, "YAML",
                          str(getattr(exc, "problem", exc)), "fix the YAML syntax")
             return None
+        if data is None:
+            self.problem(path, 1, "", f"the file is empty; {what} is a mapping of keys",
+                         "start with 'blocks:'" if what == "a diagram file" else
+                         "write block: {param: value} per line")
+            return None
         if not isinstance(data, dict):
-            self.problem(path, 1, "", "a diagram file must be a mapping of keys",
-                         "start with 'blocks:'")
+            self.problem(path, 1, "", f"{what} must be a mapping of keys",
+                         "start with 'blocks:'" if what == "a diagram file" else
+                         "write block: {param: value} per line")
             return None
         return data
 
@@ -140,9 +186,9 @@ class _Reader:
         file = str(path)
         grouped: dict[str, dict] = {}
 
-        def put(key: str, value, where):
-            block, _, param = key.partition(".")
-            if not param:
+        def put(key, value, where):
+            block, _, param = str(key).partition(".")
+            if not (block and param):
                 self.problem(where[0], where[1], key, f"'{key}' does not name block.param",
                              "write e.g. pd.Kp: 20")
                 return
@@ -150,11 +196,17 @@ class _Reader:
             entry[param] = value
             entry.setdefault("__lines__", {})[param] = where
 
-        for include in data.get("parameters", []) or []:
+        for i, include in enumerate(data.get("parameters", [])):
             include_path = path.parent / include
-            values = self._load(include_path, (file, line_of(data, "parameters")))
+            values = self._load(include_path, (file, line_of(data["parameters"], i)),
+                                "a parameter file")
             for block, params in (values or {}).items():
-                for param, value in (params or {}).items():
+                if not isinstance(params, dict):
+                    self.problem(include_path, line_of(values, block), str(block),
+                                 f"'{block}' must map parameter names to values",
+                                 f"write {block}: {{param: value}}")
+                    continue
+                for param, value in params.items():
                     put(f"{block}.{param}", value, (str(include_path), line_of(params, param)))
         variants = data.get("variants") or {}
         for key in variants:
@@ -168,21 +220,41 @@ class _Reader:
                              f"no variant '{variant}' in {path.name}",
                              did_you_mean(variant, variants))
             else:
-                chosen = variants[variant] or {}
-                for key, value in chosen.items():
-                    where = (file, line_of(chosen, key))
-                    if key == "disable":
-                        self.out.disabled.update(value if isinstance(value, list) else [value])
-                    else:
-                        put(key, value, where)
+                self._variant(variants, variant, file, put)
+        places = overrides.get("__places__", {})
         for key, value in overrides.items():
             if not key.startswith("__"):
-                put(key, value, (COMMAND_LINE, None))
+                put(key, value, places.get(key, (COMMAND_LINE, None)))
         solver = grouped.pop("solver", {})
+        solver.pop("__where__", None)
+        self.out.solver_places.update(solver.pop("__lines__", {}))
         if not self.out.solver and isinstance(data.get("solver"), dict):
             self.out.solver = dict(data["solver"])
         self.out.solver.update({k: v for k, v in solver.items() if not k.startswith("__")})
         return grouped
+
+    def _variant(self, variants: dict, name: str, file: str, put) -> None:
+        chosen = variants[name]
+        if chosen is None:
+            return
+        if not isinstance(chosen, dict):
+            self.problem(file, line_of(variants, name), f"variants.{name}",
+                         f"variant '{name}' must map block.param to values",
+                         f"write {name}: {{pd.Kp: 20, disable: [noise]}}")
+            return
+        for key, value in chosen.items():
+            where = (file, line_of(chosen, key))
+            if key != "disable":
+                put(key, value, where)
+                continue
+            names = value if isinstance(value, list) else [value]
+            for block in names:
+                if not isinstance(block, str):
+                    self.problem(*where, f"variants.{name}.disable",
+                                 f"{block!r} is not a block name", "write disable: [noise]")
+                    continue
+                self.out.disabled.add(block)
+                self.out.disabled_places[block] = where
 
     # -- blocks ---------------------------------------------------------------------------
     def _block(self, path: Path, prefix: str, name: str, spec, settings: dict, line):
@@ -191,6 +263,16 @@ class _Reader:
         if not isinstance(spec, dict) or "type" not in spec:
             self.problem(file, line, full, "a block needs a 'type'",
                          f"write '{name}: {{type: Gain, k: 2}}'; see 'hrisim blocks'")
+            return
+        if not isinstance(spec["type"], str):
+            self.problem(file, line_of(spec, "type"), full,
+                         f"the type must be a block type's name, not {spec['type']!r}",
+                         "e.g. type: Gain; run 'hrisim blocks' for the list of types")
+            return
+        if any(not isinstance(key, str) for key in spec):
+            key = next(k for k in spec if not isinstance(k, str))
+            self.problem(file, line_of(spec, key), full, f"{key!r} is not a parameter name",
+                         f"see 'hrisim blocks {spec['type']}'")
             return
         values = {k: v for k, v in spec.items() if k != "type"}
         lines = {k: (file, line_of(spec, k)) for k in values}
@@ -211,6 +293,7 @@ class _Reader:
             return
         try:
             block = cls(full, values, base_dir=path.parent)
+            check_declaration(block)
         except ParamError as exc:
             where = lines.get(exc.param, (file, line))
             self.problem(where[0], where[1], f"{full}.{exc.param}" if exc.param else full,
@@ -218,6 +301,11 @@ class _Reader:
             return
         except PortError as exc:
             self.problem(file, line, f"{full}.{exc.port}", str(exc), exc.fix)
+            return
+        except (ValueError, TypeError, ArithmeticError, LookupError, MemoryError) as exc:
+            # a combination of values the block's own checks did not foresee
+            self.problem(file, line, full, f"{cls.type_name} '{full}' cannot be built from "
+                         f"its parameters: {exc}", f"see 'hrisim blocks {cls.type_name}'")
             return
         self.out.blocks[full] = block
 
@@ -237,6 +325,7 @@ class _Reader:
                          "set inner parameters as inner_block.param: value")
             return
         inner_overrides["__variant_done__"] = True
+        inner_overrides["__places__"] = {k: lines[k] for k in values}
         self.read(path.parent / target, full + ".", inner_overrides, None, (file, line))
 
     # -- connections and exported ports ---------------------------------------------------
@@ -266,16 +355,58 @@ class _Reader:
             if key not in ("inputs", "outputs"):
                 self.problem(file, line_of(ports, key), f"ports.{key}", f"unknown key '{key}'",
                              "use 'inputs' and 'outputs'")
-        for name, targets in (ports.get("inputs") or {}).items():
-            targets = targets if isinstance(targets, list) else [targets]
-            ends = []
-            for text in targets:
-                block, _, port = str(text).partition(".")
-                ends.append(Endpoint(prefix + block, port))
-            self.out.exports_in[prefix + name] = ends
-        for name, text in (ports.get("outputs") or {}).items():
-            block, _, port = str(text).partition(".")
-            self.out.exports_out[prefix + name] = Endpoint(prefix + block, port)
+        for kind in ("inputs", "outputs"):
+            section = ports.get(kind) or {}
+            if not isinstance(section, dict):
+                self.problem(file, line_of(ports, kind), f"ports.{kind}",
+                             f"ports.{kind} must be a mapping of names to block.port",
+                             f"write {kind}: {{name: block.port}}")
+                continue
+            for name, targets in section.items():
+                place = (file, line_of(section, name))
+                many = kind == "inputs" and isinstance(targets, list)
+                ends = [self._export(prefix, text, kind, place) for text in
+                        (targets if many else [targets])]
+                if None in ends or not isinstance(name, str):
+                    if not isinstance(name, str):
+                        self.problem(*place, f"ports.{kind}", f"{name!r} is not a port name",
+                                     "use letters, digits and '_'")
+                    continue
+                if kind == "inputs":
+                    self.out.exports_in[prefix + name] = ends
+                else:
+                    self.out.exports_out[prefix + name] = ends[0]
+
+    def _export(self, prefix: str, text, kind: str, place) -> Endpoint | None:
+        """The inner ``block.port`` an exported port stands for (checked), or None."""
+        try:
+            end = parse_signal(text) if isinstance(text, str) else None
+        except ValueError:
+            end = None
+        if end is None or end.index is not None:
+            self.problem(*place, f"ports.{kind}", f"{text!r} is not block.port",
+                         "write name: block.port, e.g. u: err.in1")
+            return None
+        end = Endpoint(prefix + end.block, end.port)
+        block = self.out.blocks.get(end.block)
+        exported = self.out.exports_in if kind == "inputs" else self.out.exports_out
+        if block is not None:
+            ports = getattr(block.d, kind)
+            if end.port not in ports:
+                self.problem(*place, f"ports.{kind}", f"{block.type_name} '{end.block}' has "
+                             f"no {kind[:-1]} '{end.port}'", did_you_mean(end.port, ports))
+                return None
+        elif end.block in self.out.subsystems:
+            if f"{end.block}.{end.port}" not in exported:
+                self.problem(*place, f"ports.{kind}", f"Subsystem '{end.block}' exports no "
+                             f"{kind[:-1]} '{end.port}'", "export it in the inner file")
+                return None
+        elif end.block not in self.out.places:
+            names = [b[len(prefix):] for b in self.out.places if b.startswith(prefix)]
+            self.problem(*place, f"ports.{kind}", f"no block named '{end.block[len(prefix):]}'",
+                         did_you_mean(end.block[len(prefix):], names))
+            return None
+        return end
 
 
 def read_diagram(path: str | Path, variant: str | None = None,

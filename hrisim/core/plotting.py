@@ -1,17 +1,26 @@
-"""Drawing a run's plots as PNG files (matplotlib, no screen needed)."""
+"""Drawing a run's plots as image files (matplotlib, no screen needed).
+
+A plot is ``{title, signals, file, ylabel, scale, hlines}``; a signal may select elements
+(``observer.r[0]``, ``robot.q[0:2]``). Plots are checked with the rest of the diagram: the
+file name must be a relative path inside the output directory with an image extension.
+"""
 
 from __future__ import annotations
 
 import re
-from pathlib import Path
+from pathlib import Path, PurePosixPath, PureWindowsPath
 
 import numpy as np
 
 from .errors import DiagramError, Problem
+from .units import UnitError, parse
+from .wiring import Endpoint, parse_signal
 from .yamlio import line_of
 
 PLOT_KEYS = {"title", "signals", "file", "ylabel", "scale", "hlines"}
 _SCALES = {"deg": 180 / np.pi, "1": 1.0}
+# Raster and vector formats every matplotlib installation writes (tested against it).
+IMAGE_FORMATS = ("png", "svg", "pdf", "jpg", "jpeg", "tif", "tiff", "webp", "eps", "ps")
 
 
 def _figure():
@@ -25,41 +34,101 @@ def _figure():
 
 def plot_file(spec: dict, index: int) -> str:
     title = spec.get("title", f"plot {index + 1}")
-    return spec.get("file") or re.sub(r"[^A-Za-z0-9]+", "_", title).strip("_").lower() + ".png"
+    default = re.sub(r"[^A-Za-z0-9]+", "_", title).strip("_").lower() or f"plot_{index + 1}"
+    return spec.get("file") or default + ".png"
+
+
+def plotted_signals(plots: list) -> list[Endpoint]:
+    """Every signal the plots draw (as written, elements selected or not)."""
+    return [parse_signal(name) for spec in plots for name in spec.get("signals", [])]
 
 
 def check_plots(diagram) -> None:
-    """Every plot names known keys and logged signals (raised before anything runs)."""
+    """Every plot names known keys, logged signals and a safe image file (raised before
+    anything runs)."""
     problems = []
+    files: dict[str, int] = {}
     for i, spec in enumerate(diagram.plots):
-        line = line_of(diagram.plots, i)
-        for key in spec:
-            if key not in PLOT_KEYS:
-                problems.append(Problem(str(diagram.path), line, f"plots[{i}]",
-                                        f"unknown key '{key}'", f"use {sorted(PLOT_KEYS)}"))
-        for name in spec.get("signals", []):
-            try:
-                diagram.resolve_signal(name)
-            except (KeyError, ValueError) as exc:
-                problems.append(Problem(str(diagram.path), line, f"plots[{i}]", exc.args[0]))
+        for key, message, fix in _plot_problems(diagram, spec):
+            problems.append(Problem(str(diagram.path), line_of(spec, key) if key else
+                                    line_of(diagram.plots, i), f"plots[{i}]", message, fix))
+        if isinstance(spec.get("file", ""), str) and isinstance(spec.get("title", ""), str):
+            name = plot_file(spec, i)
+            if name in files:
+                problems.append(Problem(str(diagram.path), line_of(diagram.plots, i),
+                                        f"plots[{i}]", f"plots {files[name] + 1} and {i + 1} "
+                                        f"write the same file {name}",
+                                        "give one of them another title or file"))
+            files.setdefault(name, i)
     if problems:
         raise DiagramError(problems)
 
 
+def _plot_problems(diagram, spec: dict):
+    """(key, message, fix) for everything wrong in one plot."""
+    for key in spec:
+        if key not in PLOT_KEYS:
+            yield key, f"unknown key '{key}'", f"use {sorted(PLOT_KEYS)}"
+    for key in ("title", "ylabel"):
+        if key in spec and not isinstance(spec[key], str):
+            yield key, f"{key} must be a text", f'e.g. {key}: "Joint angles"'
+    if "file" in spec:
+        yield from _file_problems(spec["file"])
+    if "scale" in spec and str(spec["scale"]) not in _SCALES:
+        yield "scale", f"unknown scale {spec['scale']!r}", "use scale: deg (rad to degrees) or 1"
+    hlines = spec.get("hlines", [])
+    if not isinstance(hlines, list):
+        yield "hlines", "hlines must be a list of levels", "e.g. hlines: [0, 0.5]"
+    else:
+        for level in hlines:
+            try:
+                if parse(level).size != 1:
+                    raise UnitError(f"{level!r} is not one number")
+            except UnitError as exc:
+                yield "hlines", f"hlines: {exc}", "e.g. hlines: [0, 0.5]"
+    signals = spec.get("signals", [])
+    if not isinstance(signals, list):
+        yield "signals", "signals must be a list", "e.g. signals: [robot.q]"
+        return
+    for name in signals:
+        try:
+            end = parse_signal(name) if isinstance(name, str) else parse_signal(repr(name))
+            block, port = diagram.resolve_signal(f"{end.block}.{end.port}")
+            end.indices(diagram.blocks[block].out_size[port])
+        except (KeyError, ValueError) as exc:
+            yield "signals", exc.args[0], "plot outputs as block.port or block.port[i]"
+
+
+def _file_problems(name):
+    fix = f"a relative file name with one of the extensions {', '.join(IMAGE_FORMATS)}"
+    if not isinstance(name, str) or not name.strip():
+        yield "file", "file must be a file name", fix
+        return
+    path = PurePosixPath(name)
+    if path.is_absolute() or PureWindowsPath(name).is_absolute() or ".." in path.parts or \
+            ".." in PureWindowsPath(name).parts:
+        yield "file", f"'{name}' must stay inside the output directory", \
+            "give a relative file name without '..', e.g. angles.png"
+    elif path.suffix.lower().lstrip(".") not in IMAGE_FORMATS or not path.stem:
+        yield "file", f"'{name}' is not an image file name", fix
+
+
 def draw_plots(result, out_dir: Path) -> list[Path]:
-    """One PNG per entry of the diagram's ``plots:`` list; signals against time."""
+    """One image per entry of the diagram's ``plots:`` list; signals against time."""
     plt = _figure()
     written = []
     for i, spec in enumerate(result.diagram.plots):
         fig, ax = plt.subplots(figsize=(7, 3.6), dpi=110)
         scale = _SCALES.get(str(spec.get("scale", "1")), 1.0)
         for name in spec.get("signals", []):
-            values = result[name] * scale
-            for k in range(values.shape[1]):
-                label = f"{name}[{k}]" if values.shape[1] > 1 else name
-                ax.plot(result.time, values[:, k], label=label, linewidth=1.2)
+            end = parse_signal(name)
+            values = result[f"{end.block}.{end.port}"]
+            columns = end.indices(values.shape[1])
+            for k in columns:
+                label = f"{end.block}.{end.port}[{k}]" if values.shape[1] > 1 else name
+                ax.plot(result.time, values[:, k] * scale, label=label, linewidth=1.2)
         for level in spec.get("hlines", []) or []:
-            ax.axhline(float(level) * scale, color="k", linestyle="--", linewidth=0.8)
+            ax.axhline(float(parse(level)) * scale, color="k", linestyle="--", linewidth=0.8)
         ax.set_title(spec.get("title", ""))
         ax.set_xlabel("time (s)")
         ax.set_ylabel(spec.get("ylabel", ""))
@@ -67,6 +136,7 @@ def draw_plots(result, out_dir: Path) -> list[Path]:
         ax.legend(fontsize=7, loc="best")
         fig.tight_layout()
         path = out_dir / plot_file(spec, i)
+        path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path)
         plt.close(fig)
         written.append(path)

@@ -29,35 +29,67 @@ class SolverSettings:
     log_step: float = 1e-3
 
     @classmethod
-    def from_mapping(cls, values: dict, file: str = "<diagram>", lines=None) -> SolverSettings:
+    def from_mapping(cls, values: dict, file: str = "<diagram>", lines=None,
+                     places: dict | None = None) -> SolverSettings:
+        """Settings from ``values``; every problem names ``file`` and the line in ``lines``
+        (or the ``(file, line)`` in ``places``, e.g. for values from the command line).
+
+        Raises
+        ------
+        DiagramError
+            With every value that cannot be used.
+        """
         settings, problems = cls(), []
-        units = {"step": "s", "t_end": "s", "log_step": "s"}
+        names = [f.name for f in fields(cls)]
         for key, value in values.items():
-            line = (lines or {}).get(key)
-            if key not in {f.name for f in fields(cls)}:
-                problems.append(Problem(file, line, f"solver.{key}", f"unknown key '{key}'",
-                                        did_you_mean(key, [f.name for f in fields(cls)])))
-                continue
-            if key in ("method", "scipy_method"):
-                choices = METHODS if key == "method" else SCIPY_METHODS
-                if value not in choices:
-                    problems.append(Problem(file, line, f"solver.{key}",
-                                            f"'{value}' is not a {key}",
-                                            f"use one of: {', '.join(choices)}"))
-                    continue
-                setattr(settings, key, value)
-                continue
+            where = (places or {}).get(key, (file, (lines or {}).get(key)))
             try:
-                number = float(parse(value, units.get(key)))
-            except (UnitError, TypeError, ValueError) as exc:
-                problems.append(Problem(file, line, f"solver.{key}", str(exc),
-                                        "give a positive number (with a unit, e.g. 1 ms)"))
-                continue
-            if number <= 0:
-                problems.append(Problem(file, line, f"solver.{key}", f"{key} must be > 0",
-                                        "give a positive number"))
-                continue
-            setattr(settings, key, number)
+                setattr(settings, key, _value(key, value, names))
+            except ValueError as exc:
+                problems.append(Problem(*where, f"solver.{key}", *exc.args))
+        problems += settings.budget_problems(file, (lines or {}).get("t_end"))
         if problems:
             raise DiagramError(problems)
         return settings
+
+    def budget_problems(self, file: str, line=None, periods=()) -> list[Problem]:
+        """Runs that could never finish: more than MAX_STEPS log samples, fixed steps or
+        sample instants of ``periods`` (seconds) up to ``t_end``."""
+        counts = [("log_step", self.log_step, "log samples")]
+        if self.method in ("rk4", "euler", "casadi-rk4"):
+            counts.append(("step", self.step, "fixed steps"))
+        counts += [("period", period, "sample instants") for period in periods]
+        problems = []
+        for key, length, what in counts:
+            if self.t_end / length > MAX_STEPS:
+                problems.append(Problem(
+                    file, line, f"solver.{key}" if key != "period" else "solver.t_end",
+                    f"t_end {self.t_end:g} s / {key} {length:g} s gives {self.t_end / length:.3g} "
+                    f"{what}, more than {MAX_STEPS:.0e}",
+                    f"shorten t_end or lengthen {key}"))
+        return problems
+
+
+MAX_STEPS = 1e9
+
+
+def _value(key: str, value, names: list[str]):
+    """The setting ``key`` read from ``value``; ValueError(message, fix) when unusable."""
+    if key not in names:
+        raise ValueError(f"unknown key '{key}'", did_you_mean(key, names))
+    if key in ("method", "scipy_method"):
+        choices = METHODS if key == "method" else SCIPY_METHODS
+        if not isinstance(value, str) or value not in choices:
+            raise ValueError(f"'{value}' is not a {key}", f"use one of: {', '.join(choices)}")
+        return value
+    if value is None:
+        raise ValueError(f"{key} is null", "give a positive number (with a unit, e.g. 1 ms)")
+    try:
+        number = parse(value, "s" if key in ("step", "t_end", "log_step") else None)
+    except UnitError as exc:
+        raise ValueError(str(exc), "give a positive number (with a unit, e.g. 1 ms)") from None
+    if number.size != 1:
+        raise ValueError(f"{key} must be one number, not {number.size}", "give one number")
+    if not float(number) > 0:
+        raise ValueError(f"{key} must be > 0", "give a positive number")
+    return float(number)

@@ -44,40 +44,72 @@ def _numbers(text: str):
         return _number(text)
     import yaml
 
+    from .yamlio import load_yaml_text
+
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml_text(text)
     except yaml.YAMLError as exc:
-        raise UnitError(f"'{text}' is not a list of numbers") from exc
+        raise UnitError(f"'{_shown(text)}' is not a list of numbers") from exc
     return _plain(data)
 
 
 def _plain(data):
     if isinstance(data, bool):
         raise UnitError(f"{data!r} is a boolean, not a number")
-    if isinstance(data, (int, float)):
-        return float(data)
+    if isinstance(data, int):
+        try:
+            return float(data)
+        except OverflowError:
+            raise UnitError(f"{data} is too large for a number") from None
+    if isinstance(data, float):
+        return data
     if isinstance(data, str):
         return _number(data)
     if isinstance(data, (list, tuple)):
         return [_plain(d) for d in data]
-    raise UnitError(f"{data!r} is not a number")
+    raise UnitError(f"{_shown(data)} is not a number")
 
 
-def parse(value, unit: str | None = None) -> np.ndarray:
+def _shown(data) -> str:
+    text = repr(data)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _array(data) -> np.ndarray:
+    """A float array of ``data`` (nested lists of floats), refused when ragged."""
+    try:
+        return np.asarray(data, dtype=float)
+    except ValueError:
+        raise UnitError(f"{_shown(data)} is ragged: its rows have different lengths") from None
+
+
+def _finite(array: np.ndarray, value, infinite: bool) -> np.ndarray:
+    if np.isnan(array).any() or (not infinite and np.isinf(array).any()):
+        raise UnitError(f"{_shown(value)} is not finite (NaN, inf or out of range)")
+    return array
+
+
+def parse(value, unit: str | None = None, infinite: bool = False) -> np.ndarray:
     """Read ``value`` as a float array expressed in ``unit`` (SI when ``unit`` is None).
 
     A value without a unit is taken to be in ``unit`` already. A period (unit ``s``) may be
-    written as a rate (``1 kHz``) and is inverted, and a rate as a period.
+    written as a rate (``1 kHz``) and is inverted, and a rate as a period. NaN is refused,
+    and so are infinite values (``.inf``, ``1e400``) unless ``infinite`` is set.
 
     Raises
     ------
     UnitError
-        When the number cannot be read or the unit does not match ``unit``'s dimension.
+        When the number cannot be read, is not finite, the list is ragged, or the unit does
+        not match ``unit``'s dimension.
     """
+    return _finite(_parse(value, unit), value, infinite)
+
+
+def _parse(value, unit: str | None) -> np.ndarray:
     if isinstance(value, np.ndarray):
         return value.astype(float)
     if not isinstance(value, str):
-        return np.asarray(_plain(value), dtype=float)
+        return _array(_plain(value))
     match = _VALUE_AND_UNIT.match(value)
     if not match:
         raise UnitError(f"cannot read '{value}'")
@@ -86,7 +118,7 @@ def parse(value, unit: str | None = None) -> np.ndarray:
     if glued and not unit_text and not _NUMBER.match(number_text):
         # '2kg', '1ms': a number written against its unit
         number_text, unit_text = glued.groups()
-    magnitude = np.asarray(_numbers(number_text), dtype=float)
+    magnitude = _array(_numbers(number_text))
     if not unit_text:
         return magnitude
     ureg = registry()

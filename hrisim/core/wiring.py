@@ -41,6 +41,12 @@ class Endpoint:
         if len(parts) not in (2, 3) or not all(re.fullmatch(r"-?\d*", q.strip()) for q in parts):
             raise ValueError(f"'{self.index}' is not an index or slice like [1] or [0:2]")
         bounds = [int(q) if q.strip() else None for q in parts]
+        if len(bounds) == 3 and bounds[2] == 0:
+            raise ValueError(f"'{self.index}': the slice step cannot be zero")
+        for bound in bounds[:2]:
+            if bound is not None and not -size <= bound <= size:
+                raise ValueError(f"'{self.index}' is out of range for size {size} "
+                                 f"(bounds from {-size} to {size})")
         selected = list(range(size))[slice(*bounds)]
         if not selected:
             raise ValueError(f"'{self.index}' selects nothing from a signal of size {size}")
