@@ -26,6 +26,13 @@ class PythonFunction(OpaqueBlock):
         "outputs": Param(doc="output names and sizes, e.g. {y: 3}", kind="any"),
     }
 
+    @staticmethod
+    def code(values: dict) -> str:
+        """The code this block runs, for the user's consent (:mod:`hrisim.core.trust`): the
+        module of ``values["function"]``, imported when the block is built."""
+        path = str(values.get("function"))
+        return f"Python module '{path.partition(':')[0]}' (PythonFunction function: {path})"
+
     def declare(self):
         path = self.p["function"]
         module_name, _, func_name = path.partition(":")

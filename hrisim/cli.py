@@ -9,10 +9,12 @@ from pathlib import Path
 import click
 
 from .core.errors import DiagramError, SimulationError
+from .core.trust import Trust, TrustFileError, UntrustedCode, granted
 from .core.units import UnitError, parse
 
 EXIT_INVALID = 2
 EXIT_FAILED = 1
+EXIT_UNTRUSTED = 3
 
 
 def _fail(exc: Exception, code: int) -> None:
@@ -36,7 +38,31 @@ set_option = click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=V
                           help="override a parameter (repeatable; also inside subsystems)")
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The ``hrisim`` group: a diagram that would run untrusted code exits 3 from any
+    command, with what would run, where it is named and how to trust it."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except UntrustedCode as exc:
+            _fail(exc, EXIT_UNTRUSTED)
+        except TrustFileError as exc:
+            _fail(exc, EXIT_INVALID)
+
+
+def _grant(ctx, param, value):
+    if value:
+        ctx.with_resource(granted(Trust(True, (), "--trust")))
+
+
+def _trust_option() -> click.Option:
+    return click.Option(["--trust"], is_flag=True, expose_value=False, is_eager=True,
+                        callback=_grant, help="let the diagram import Python and load FMUs "
+                        "(also HRISIM_TRUST=1, or 'hrisim trust DIR')")
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="hrisim")
 def main():
     """hrisim: block-diagram co-simulation of robots that work next to people."""
@@ -100,7 +126,12 @@ def check(diagram, variant, sets):
     """Validate DIAGRAM; print its connections, execution order and sample rates."""
     from .core.describe import describe_diagram
 
-    d = _load(diagram, variant, sets)
+    try:
+        d = _load(diagram, variant, sets)
+    except UntrustedCode as exc:
+        click.echo(f"{diagram}: everything but its code is valid; {exc}\n--trust would also "
+                   "import these modules or load these FMUs and check the blocks that use them")
+        sys.exit(EXIT_UNTRUSTED)
     click.echo(describe_diagram(d))
 
 
@@ -110,12 +141,13 @@ def blocks(name):
     """List the block types, or show NAME in full."""
     from .core.describe import describe_block_type, list_block_types
     from .core.registry import resolve
+    from .core.trust import decide
 
     if name is None:
         click.echo(list_block_types())
         return
     try:
-        click.echo(describe_block_type(resolve(name)))
+        click.echo(describe_block_type(resolve(name, may_import=decide().allows(Path.cwd()))))
     except KeyError as exc:
         _fail(Exception(exc.args[0]), EXIT_INVALID)
 
@@ -156,12 +188,36 @@ def reproduce_command(out_dir, diagrams):
                f"{Path(out_dir) / 'index.html'}")
 
 
+@main.command(name="trust")
+@click.argument("folder", required=False, type=click.Path(file_okay=False, exists=True))
+def trust_command(folder):
+    """Let the diagrams in FOLDER (and below) import Python and load FMUs; without FOLDER,
+    list the trusted folders."""
+    from .core.trust import add_trusted_folder, trust_file, trusted_folders
+
+    if folder is None:
+        folders = trusted_folders()
+        click.echo(f"{trust_file()}: " + ("\n  ".join(["", *folders]) if folders
+                                          else "no trusted folders"))
+        return
+    path = add_trusted_folder(folder)
+    click.echo(f"trusted: {Path(folder).resolve()} (its diagrams may import Python and load "
+               f"FMUs); the list is {path}")
+
+
 def _add_subcommands() -> None:
     from .analysis.cli import analyze, design_damping
     from .fmus.cli import fmu
 
     for command in (analyze, design_damping, fmu):
         main.add_command(command)
+
+    def add_trust_option(command: click.Command) -> None:
+        command.params.append(_trust_option())
+        for sub in getattr(command, "commands", {}).values():
+            add_trust_option(sub)
+
+    add_trust_option(main)
 
 
 _add_subcommands()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -16,6 +17,18 @@ DIAGRAMS = TESTS / "diagrams"
 # Diagrams name user code as ``test_engine_plugin`` (see tests/test_engine_plugin.py).
 if str(TESTS) not in sys.path:
     sys.path.insert(0, str(TESTS))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def no_trust_from_the_user():
+    """The user's own consent never reaches the tests: no HRISIM_TRUST, and an empty config
+    directory (no trusted folders) for this process and the commands it starts; a test
+    that loads code trusts it explicitly (``trust=True``, ``--trust``)."""
+    with tempfile.TemporaryDirectory(prefix="hrisim-config-") as config, \
+            pytest.MonkeyPatch.context() as patch:
+        patch.delenv("HRISIM_TRUST", raising=False)
+        patch.setenv("XDG_CONFIG_HOME", config)
+        yield
 
 
 def diagram(name: str) -> Path:

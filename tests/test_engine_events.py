@@ -134,7 +134,7 @@ def test_blow_up_names_the_time_and_the_block_cvodes():
 def test_nan_names_the_first_block_that_went_bad(method):
     """The callback goes NaN at 0.5 s and drives gain -> integrator: the callback is named."""
     with pytest.raises(SimulationError) as info:
-        load(diagram("callback_nan.yaml")).simulate(method=method)
+        load(diagram("callback_nan.yaml"), trust=True).simulate(method=method)
     message = str(info.value)
     assert "cb.y" in message and "PythonFunction 'cb'" in message, message
     assert 0.5 <= failure_time(message) <= 0.5 + 1e-3 + 1e-12, message

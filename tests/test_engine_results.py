@@ -161,7 +161,8 @@ def test_a_run_that_blows_up_fails_and_writes_only_a_failed_manifest(tmp_path, m
 @pytest.mark.parametrize("method", ["rk4", "euler"])
 def test_a_callback_returning_nan_fails_the_run(tmp_path, method):
     out = tmp_path / "nan"
-    result = hrisim_cli("run", diagram("callback_nan.yaml"), "--out", out, "--method", method)
+    result = hrisim_cli("run", diagram("callback_nan.yaml"), "--out", out, "--method", method,
+                        "--trust")
     assert result.exit_code == 1
     assert "'cb'" in result.stderr and "t = 0.5" in result.stderr
     assert not (out / "signals.npz").exists()
@@ -170,7 +171,7 @@ def test_a_callback_returning_nan_fails_the_run(tmp_path, method):
 
 def test_a_callback_returning_nan_fails_the_run_with_scipy(tmp_path):
     result = hrisim_cli("run", diagram("callback_nan.yaml"), "--out", tmp_path / "n",
-                        "--method", "scipy")
+                        "--method", "scipy", "--trust")
     assert result.exit_code == 1
     assert "'cb'" in result.stderr and "t = 0.5" in result.stderr
 
@@ -190,7 +191,7 @@ def test_a_callback_returning_nan_into_no_state_fails_the_run(tmp_path, write):
           - cb.y -> gain.in
         solver: {t_end: 1.0, log_step: 10 ms}
         """)
-    result = hrisim_cli("run", path, "--out", tmp_path / "n", "--method", "rk4")
+    result = hrisim_cli("run", path, "--out", tmp_path / "n", "--method", "rk4", "--trust")
     assert result.exit_code == 1
     assert "'cb'" in result.stderr
     assert not (tmp_path / "n" / "signals.npz").exists()

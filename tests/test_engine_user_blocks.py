@@ -20,7 +20,7 @@ from hrisim.core.registry import block_types, register, resolve
 
 @pytest.fixture(scope="module")
 def user():
-    return load(diagram("user_blocks.yaml"))
+    return load(diagram("user_blocks.yaml"), trust=True)
 
 
 def test_registered_and_module_path_blocks(user):
@@ -33,8 +33,8 @@ def test_registered_and_module_path_blocks(user):
 
 
 def test_user_block_parameters_are_tunable(user):
-    res = load(diagram("user_blocks.yaml"), set=["affine.a=-1", "affine.b=0.25"]).simulate(
-        method="scipy")
+    res = load(diagram("user_blocks.yaml"), set=["affine.a=-1", "affine.b=0.25"],
+               trust=True).simulate(method="scipy")
     np.testing.assert_allclose(res["affine.out"][:, 0], -2 * res.time + 0.25, atol=1e-12)
 
 
@@ -77,7 +77,7 @@ def test_auto_uses_scipy_with_a_callback(user):
 def test_imports_key_registers_blocks_in_a_fresh_process(tmp_path):
     out = tmp_path / "res"
     done = hrisim_process("run", str(diagram("user_blocks.yaml")), "--out", str(out),
-                          "--no-plots")
+                          "--no-plots", "--trust")
     assert done.returncode == 0, done.stderr
     with np.load(out / "signals.npz") as z:
         np.testing.assert_allclose(z["affine.out"][:, 0], 6 * z["time"] - 1, atol=1e-12)
@@ -108,7 +108,7 @@ def test_bad_module_paths(write):
             outputs: {y: 1}
         """)
     with pytest.raises(DiagramError) as info:
-        load(path)
+        load(path, trust=True)
     text = "\n".join(map(str, info.value.problems))
     assert len(info.value.problems) == 4, text
     assert "cannot import 'no_such_module_here'" in text

@@ -256,7 +256,7 @@ def test_port_grouping():
 def test_errors_name_the_parameter(plant_fmu, tmp_path):
     def problem(**robot):
         with pytest.raises(DiagramError) as info:
-            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot))
+            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot), trust=True)
         return str(info.value)
 
     text = tmp_path / "notes.fmu"
@@ -277,7 +277,7 @@ def test_errors_name_the_parameter(plant_fmu, tmp_path):
 
 
 def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}))
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}), trust=True)
     with pytest.raises(FmuCallError) as info:
         d.simulate()
     message = str(info.value)
@@ -287,7 +287,8 @@ def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
 
 
 def test_start_values_change_the_run(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}))
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}),
+             trust=True)
     result = d.simulate(t_end=0.05)
     assert result["robot.q"][0].tolist() == [math.radians(10), 0.0, 0.0]
     assert np.all(result["robot.q"][1:, 0] < math.radians(10))  # PD pulls it towards 0

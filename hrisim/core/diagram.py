@@ -22,6 +22,7 @@ from .plotting import check_plots
 from .settings import SolverSettings
 from .simulate import Event, Run
 from .system import System
+from .trust import Trust, UntrustedCode
 from .units import UnitError, parse
 from .wiring import parse_signal
 from .yamlio import line_of
@@ -47,11 +48,12 @@ def structure_key(loaded: Loaded, graph: Graph) -> str:
 class Diagram:
     """A checked diagram ready to simulate, linearise or export."""
 
-    def __init__(self, path: str | Path, variant: str | None = None, overrides=None):
+    def __init__(self, path: str | Path, variant: str | None = None, overrides=None,
+                 trust: Trust | bool | None = None):
         self.path = Path(path)
         self.variant = variant
         self.overrides = dict(overrides or {})
-        loaded = read_diagram(self.path, variant, self.overrides)
+        loaded = read_diagram(self.path, variant, self.overrides, trust)
         graph, problems = check(loaded)
         self.loaded, self.graph = loaded, graph
         self.blocks = loaded.blocks
@@ -73,7 +75,9 @@ class Diagram:
         except DiagramError as exc:
             problems += exc.problems
         if problems:
-            raise DiagramError(problems)
+            raise DiagramError(problems + loaded.untrusted)
+        if loaded.untrusted:
+            raise UntrustedCode(loaded.untrusted)
         self.description = str(data.get("description", "")).strip()
         self.variants = [str(k) for k in (data.get("variants") or {})]
         key = structure_key(loaded, graph)
@@ -111,13 +115,21 @@ class Diagram:
             raise KeyError(f"no signal '{key}'; {did_you_mean(key, names)}")
         return end.block, end.port
 
+    def left_out(self, text) -> bool:
+        """Whether signal ``text`` belongs to a block that was not built (it failed, already
+        reported, or runs code not trusted), also through a subsystem's exported port."""
+        try:
+            owner = inner_output(self.loaded, parse_signal(str(text))).block
+        except ValueError:
+            return False
+        return owner in self.loaded.places and owner not in self.blocks and \
+            owner not in self.loaded.subsystems
+
     def _signals(self, names, section: str) -> list[str]:
         problems, out = [], []
         for i, text in enumerate(names):
-            owner = str(text).split("[")[0].rsplit(".", 1)[0]
-            if owner in self.loaded.places and owner not in self.blocks and \
-                    owner not in self.loaded.subsystems:
-                continue  # a block that failed to build: already reported
+            if self.left_out(text):
+                continue
             try:
                 block, port = self.resolve_signal(str(text))
                 out.append(f"{block}.{port}")
@@ -216,7 +228,8 @@ class Diagram:
         return Result(self, trace, names, s)
 
 
-def load(path: str | Path, variant: str | None = None, set: dict | list | None = None):
+def load(path: str | Path, variant: str | None = None, set: dict | list | None = None,
+         trust: Trust | bool | None = None):
     """Load and check a diagram file.
 
     Parameters
@@ -224,7 +237,17 @@ def load(path: str | Path, variant: str | None = None, set: dict | list | None =
     path : diagram YAML file
     variant : name of one of the diagram's variants
     set : overrides ``{"block.param": value}`` or a list of ``"block.param=value"`` strings
+    trust : whether the diagram may import Python and load FMUs: ``True``, a
+        :class:`~hrisim.core.trust.Trust` decision, or ``None`` for the user's
+        (``HRISIM_TRUST=1`` or the trusted folders, see :func:`hrisim.core.trust.decide`)
+
+    Raises
+    ------
+    DiagramError
+        When the diagram is invalid (whether or not it is trusted).
+    UntrustedCode
+        When it is valid but would run code without consent (nothing was imported).
     """
     if isinstance(set, (list, tuple)):
         set = dict(parse_override(text) for text in set)
-    return Diagram(path, variant, set)
+    return Diagram(path, variant, set, trust)

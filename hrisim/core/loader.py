@@ -13,7 +13,8 @@ import yaml
 
 from .block import Block, ParamError, PortError
 from .errors import DiagramError, Problem, did_you_mean
-from .registry import import_module, resolve
+from .registry import block_types, import_module, resolve
+from .trust import Trust, block_code, decide, module_code
 from .wiring import Endpoint, parse_connection
 from .yamlio import LineDict, line_of, load_yaml
 
@@ -58,6 +59,7 @@ class Loaded:
     disabled: set[str] = field(default_factory=set)
     solver: dict = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
+    untrusted: list[Problem] = field(default_factory=list)  # code not run: no consent
 
 
 def parse_override(text: str) -> tuple[str, object]:
@@ -75,8 +77,17 @@ def parse_override(text: str) -> tuple[str, object]:
 class _Reader:
     """Loads one file (recursively its subsystems) under a name prefix."""
 
-    def __init__(self, out: Loaded):
+    def __init__(self, out: Loaded, trust: Trust):
         self.out = out
+        self.trust = trust
+        self.refused: dict[str, list[str]] = {}  # file -> imports refused for want of trust
+
+    def consent(self, file, line, where, code: str | None) -> bool:
+        """Whether ``code`` named at ``file:line`` may run; a refusal is recorded."""
+        refusal = self.trust.refusal(file, line, where, code)
+        if refusal is not None:
+            self.out.untrusted.append(refusal)
+        return refusal is None
 
     def problem(self, file, line, where, message, fix=""):
         self.out.problems.append(Problem(str(file), line, where, message, fix))
@@ -94,7 +105,11 @@ class _Reader:
             if key not in TOP_KEYS:
                 self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
                              did_you_mean(key, TOP_KEYS))
-        for module in data.get("imports", []) or []:
+        for i, module in enumerate(data.get("imports", []) or []):
+            if not self.consent(file, line_of(data["imports"], i) or line_of(data, "imports"),
+                                "imports", module_code(module)):
+                self.refused.setdefault(file, []).append(module)
+                continue
             try:
                 import_module(module, path.parent)
             except ImportError as exc:
@@ -203,8 +218,12 @@ class _Reader:
             self.out.subsystems.add(full)
             self._subsystem(path, full, values, lines, line)
             return
+        if not self.consent(file, line_of(spec, "type"), full,
+                            block_code(str(spec["type"]), values, block_types(),
+                                       self.refused.get(file, []))):
+            return
         try:
-            cls = resolve(str(spec["type"]))
+            cls = resolve(str(spec["type"]), may_import=True)
         except KeyError as exc:
             self.problem(file, line_of(spec, "type"), full, exc.args[0],
                          "run 'hrisim blocks' for the list of types")
@@ -279,11 +298,13 @@ class _Reader:
 
 
 def read_diagram(path: str | Path, variant: str | None = None,
-                 overrides: dict | None = None) -> Loaded:
-    """Read ``path`` and its subsystems; problems are collected in ``Loaded.problems``."""
+                 overrides: dict | None = None, trust: Trust | bool | None = None) -> Loaded:
+    """Read ``path`` and its subsystems; problems are collected in ``Loaded.problems``, code
+    that would run without the user's consent (``trust``, see :func:`trust.decide`) in
+    ``Loaded.untrusted`` (it is not imported and its blocks are left out)."""
     path = Path(path)
     out = Loaded(path=path, data=LineDict())
-    _Reader(out).read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
+    _Reader(out, decide(trust)).read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
     _resolve_exports(out)
     return out
 

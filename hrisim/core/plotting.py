@@ -38,6 +38,8 @@ def check_plots(diagram) -> None:
                 problems.append(Problem(str(diagram.path), line, f"plots[{i}]",
                                         f"unknown key '{key}'", f"use {sorted(PLOT_KEYS)}"))
         for name in spec.get("signals", []):
+            if diagram.left_out(name):
+                continue
             try:
                 diagram.resolve_signal(name)
             except (KeyError, ValueError) as exc:

@@ -26,7 +26,8 @@ def block_types() -> dict[str, type[Block]]:
 
 def import_module(path: str, folder=None) -> None:
     """Import a user's module so that the blocks it registers become available; ``folder``
-    (the diagram's) is searched first."""
+    (the diagram's) is searched first.  Runs the module's code: the caller has the user's
+    consent (:mod:`hrisim.core.trust`)."""
     if folder is None:
         importlib.import_module(path)
         return
@@ -37,18 +38,30 @@ def import_module(path: str, folder=None) -> None:
         sys.path.remove(str(folder))
 
 
-def resolve(type_name: str) -> type[Block]:
+def resolve(type_name: str, may_import: bool = False) -> type[Block]:
     """The class for ``type_name``: a registered name or ``package.module.ClassName``.
+
+    A module path is imported only with ``may_import`` (the user's consent, see
+    :mod:`hrisim.core.trust`).
 
     Raises
     ------
     KeyError
         When there is no such type; the message suggests the closest names.
+    UntrustedCode
+        For a module path without ``may_import`` (nothing is imported).
     """
     types = block_types()
     if type_name in types:
         return types[type_name]
     if "." in type_name:
+        if not may_import:
+            from .errors import Problem
+            from .trust import HOW_TO_TRUST, UntrustedCode, block_code
+
+            raise UntrustedCode([Problem("<command line>", None, type_name,
+                                         f"untrusted: {block_code(type_name, {}, types)} "
+                                         "would run", HOW_TO_TRUST.format(folder="."))])
         module_name, _, class_name = type_name.rpartition(".")
         try:
             cls = getattr(importlib.import_module(module_name), class_name)

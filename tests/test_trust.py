@@ -1,0 +1,259 @@
+"""Code runs only with consent: imports, dotted types, PythonFunction and Fmu paths.
+
+Each diagram names a module of its own (a fresh name per test, so nothing is cached in
+``sys.modules``) that writes a marker file when it is imported: an untrusted diagram must
+leave no marker, and exit 3; a trusted one imports it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import uuid
+from pathlib import Path
+
+import pytest
+from conftest import hrisim_cli, hrisim_process
+
+import hrisim
+from hrisim.core.errors import DiagramError
+from hrisim.core.trust import Trust, UntrustedCode, decide, trust_file
+
+REPO = Path(__file__).resolve().parents[1]
+
+MODULE = '''
+import pathlib
+
+from hrisim.core.block import Block, Port
+from hrisim.core.registry import register
+
+pathlib.Path(__file__).with_name("MARKER").write_text("imported")
+
+
+@register
+class {name}Block(Block):
+    """out = 2 in."""
+
+    type_name = "{name}Block"
+
+    def declare(self):
+        self.d.inputs = {{"in": Port(1)}}
+        self.d.outputs = {{"out": Port(1)}}
+
+    def output(self, t, x, z, u, p):
+        return {{"out": 2 * u["in"]}}
+
+
+def f(t, **inputs):
+    return {{"out": 3 * inputs["in"]}}
+'''
+
+
+@pytest.fixture
+def user_code(tmp_path):
+    """A folder with a marker-writing module; returns (folder, module name)."""
+    name = f"marker_{uuid.uuid4().hex[:10]}"
+    (tmp_path / f"{name}.py").write_text(MODULE.format(name=name))
+    return tmp_path, name
+
+
+def diagram_with(folder: Path, name: str, how: str) -> Path:
+    """A valid diagram that runs ``name``'s code through ``how`` (a module path for a
+    ``type:`` or a ``function:`` is searched on the Python path)."""
+    uses = {
+        "imports": (f"imports: [{name}]\n", f"  g: {{type: {name}Block}}\n"),
+        "type": ("", f"  g: {{type: {name}.{name}Block}}\n"),
+        "function": ("", f'  g: {{type: PythonFunction, function: "{name}:f", '
+                         "inputs: {in: 1}, outputs: {out: 1}}\n"),
+    }[how]
+    path = folder / f"uses_{how}.yaml"
+    path.write_text(uses[0] + "solver: {t_end: 0.1, method: scipy}\nblocks:\n"
+                    "  s: {type: Constant, value: 1.0}\n" + uses[1] +
+                    "connections:\n  - s.y -> g.in\nlog: [g.out]\n")
+    return path
+
+
+HOWS = ["imports", "type", "function"]
+
+
+@pytest.mark.parametrize("how", HOWS)
+def test_untrusted_check_imports_nothing_and_exits_3(user_code, how):
+    folder, name = user_code
+    path = diagram_with(folder, name, how)
+    done = hrisim_process("check", str(path))
+    assert done.returncode == 3, done.stdout + done.stderr
+    assert not (folder / "MARKER").exists()
+    line = 1 if how == "imports" else path.read_text().splitlines().index(
+        next(t for t in path.read_text().splitlines() if t.startswith("  g:"))) + 1
+    assert f"{path}:{line}:" in done.stdout and f"Python module '{name}'" in done.stdout
+    assert "not validated: untrusted code" in done.stdout
+    assert "--trust" in done.stdout and f"hrisim trust {folder}" in done.stdout
+
+
+@pytest.mark.parametrize("command", [["run", "--no-plots", "--out", "OUT"],
+                                     ["graph", "-o", "OUT.svg"], ["analyze", "--out", "OUT"],
+                                     ["fmu", "export", "-o", "OUT.fmu"]])
+def test_every_command_refuses_an_untrusted_diagram_with_exit_3(user_code, command):
+    folder, name = user_code
+    path = diagram_with(folder, name, "imports")
+    args = [a.replace("OUT", str(folder / "out")) for a in command]
+    args.insert(2 if command[0] == "fmu" else 1, str(path))
+    result = hrisim_cli(*args)
+    assert result.exit_code == 3, result.output
+    assert not (folder / "MARKER").exists()
+    assert f"Python module '{name}'" in result.stderr and "--trust" in result.stderr
+    assert not any(p.name.startswith("out") for p in folder.iterdir())
+
+
+@pytest.mark.parametrize("how", HOWS)
+def test_trust_on_the_command_line_runs_the_code(user_code, how, tmp_path, monkeypatch):
+    folder, name = user_code
+    monkeypatch.syspath_prepend(str(folder))
+    path = diagram_with(folder, name, how)
+    result = hrisim_cli("run", path, "--no-plots", "--out", tmp_path / "res", "--trust")
+    assert result.exit_code == 0, result.output
+    assert (folder / "MARKER").read_text() == "imported"
+    factor = 3 if how == "function" else 2
+    import numpy as np
+
+    with np.load(tmp_path / "res" / "signals.npz") as z:
+        assert np.all(z["g.out"] == factor)
+
+
+def test_trust_from_the_environment(user_code, monkeypatch):
+    folder, name = user_code
+    monkeypatch.syspath_prepend(str(folder))
+    path = diagram_with(folder, name, "function")
+    monkeypatch.setenv("HRISIM_TRUST", "0")
+    assert hrisim_cli("check", path).exit_code == 3
+    monkeypatch.setenv("HRISIM_TRUST", "1")
+    assert hrisim_cli("check", path).exit_code == 0
+    assert (folder / "MARKER").exists()
+
+
+@pytest.fixture
+def config_home(tmp_path, monkeypatch):
+    """An empty user config directory (platformdirs reads XDG_CONFIG_HOME)."""
+    home = tmp_path / "config"
+    home.mkdir()
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(home))
+    return home
+
+
+def test_trust_through_the_trusted_folders_file(user_code, config_home):
+    folder, name = user_code
+    inner = folder / "project"
+    inner.mkdir()
+    (folder / f"{name}.py").rename(inner / f"{name}.py")
+    path = diagram_with(inner, name, "imports")
+    sibling = folder / "project-other"  # a name that starts like the trusted folder
+    sibling.mkdir()
+    assert hrisim_cli("check", path).exit_code == 3
+    done = hrisim_cli("trust", inner)
+    assert done.exit_code == 0 and str(inner) in done.output
+    assert trust_file() == config_home / "hrisim" / "trust.yaml"
+    assert oct(trust_file().stat().st_mode & 0o777) == "0o600"
+    assert hrisim_cli("trust").output.splitlines()[1].strip() == str(inner)
+    assert decide().allows(path) and not decide().allows(sibling / "d.yaml")
+    assert not decide().allows(folder / "d.yaml")
+    assert hrisim_cli("check", path).exit_code == 0
+    assert (inner / "MARKER").exists()
+
+
+def test_a_trust_file_others_can_write_is_ignored(config_home, tmp_path):
+    assert hrisim_cli("trust", tmp_path).exit_code == 0
+    assert decide().allows(tmp_path / "d.yaml")
+    trust_file().chmod(0o620)
+    with pytest.warns(UserWarning, match="can be written by others"):
+        assert not decide().allows(tmp_path / "d.yaml")
+    trust_file().chmod(0o600)
+    trust_file().parent.chmod(0o777)
+    with pytest.warns(UserWarning, match="can be written by others"):
+        assert not decide().allows(tmp_path / "d.yaml")
+
+
+def test_a_broken_trust_file_is_a_clear_error(config_home, user_code):
+    folder, name = user_code
+    trust_file().parent.mkdir(mode=0o700)
+    trust_file().write_text("folders: /not/a/list\n")
+    result = hrisim_cli("check", diagram_with(folder, name, "imports"))
+    assert result.exit_code == 2
+    assert str(trust_file()) in result.stderr and "'folders:'" in result.stderr
+    assert not (folder / "MARKER").exists()
+
+
+def test_an_invalid_diagram_exits_2_trusted_or_not(user_code):
+    folder, name = user_code
+    path = diagram_with(folder, name, "imports")
+    path.write_text(path.read_text().replace("  - s.y -> g.in\n",
+                                             "  - s.y -> g.in\n  - s.y -> nowhere.in\n"))
+    untrusted = hrisim_cli("check", path)
+    assert untrusted.exit_code == 2 and "no block named 'nowhere'" in untrusted.stderr
+    assert f"untrusted: Python module '{name}'" in untrusted.stderr
+    assert not (folder / "MARKER").exists()
+    trusted = hrisim_cli("check", path, "--trust")
+    assert trusted.exit_code == 2 and "no block named 'nowhere'" in trusted.stderr
+
+
+def test_os_system_as_a_function_is_refused():
+    path = REPO / "tests" / "diagrams" / "callback_nan.yaml"
+    text = path.read_text()
+    assert "PythonFunction" in text
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(path, set={"cb.function": "os:system"})
+    assert "Python module 'os' (PythonFunction function: os:system)" in str(info.value)
+
+
+def test_an_fmu_path_needs_trust(tmp_path):
+    path = tmp_path / "fmu.yaml"
+    path.write_text("blocks:\n  plant: {type: Fmu, path: plant.fmu}\n")
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(path)
+    assert f"{path}:2: plant: untrusted: the native code of the FMU 'plant.fmu'" in \
+        str(info.value)
+    with pytest.raises(DiagramError, match="plant.fmu"):  # trusted: now the file is read
+        hrisim.load(path, trust=True)
+
+
+def test_a_subsystem_from_an_untrusted_folder_is_refused(user_code, tmp_path):
+    folder, name = user_code
+    inner = diagram_with(folder, name, "function")
+    inner.write_text(inner.read_text().replace("connections:\n  - s.y -> g.in\n",
+                                               "connections:\n  - s.y -> g.in\n"
+                                               "ports: {outputs: {y: g.out}}\n"))
+    outer = tmp_path / "outer" / "top.yaml"
+    outer.parent.mkdir()
+    outer.write_text(f"blocks:\n  sub: {{type: Subsystem, diagram: {inner}}}\nlog: [sub.y]\n"
+                     "plots: [{title: y, signals: [sub.y]}]\n")
+    only_outer = Trust(False, (str(outer.parent),), "test")
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(outer, trust=only_outer)
+    assert str(inner) in str(info.value)
+    assert not (folder / "MARKER").exists()
+
+
+def test_blocks_command_imports_a_module_path_only_when_trusted(user_code, monkeypatch):
+    folder, name = user_code
+    monkeypatch.syspath_prepend(str(folder))
+    assert hrisim_cli("blocks", f"{name}.{name}Block").exit_code == 3
+    assert not (folder / "MARKER").exists()
+    assert hrisim_cli("blocks", f"{name}.{name}Block", "--trust").exit_code == 0
+    assert (folder / "MARKER").exists()
+
+
+def test_shipped_diagrams_need_no_trust():
+    for path in sorted((REPO / "diagrams").glob("*.yaml")):
+        if path.read_text().lstrip().startswith(("blocks:", "description:", "solver:")):
+            hrisim.load(path, trust=False)
+
+
+def test_the_decision_travels_as_a_small_value(tmp_path):
+    decision = Trust(False, (str(tmp_path),), str(tmp_path / "trust.yaml"))
+    assert pickle.loads(pickle.dumps(decision)) == decision
+    assert Trust.from_json(json.loads(json.dumps(decision.to_json()))) == decision
+    assert decision.allows(tmp_path / "a" / "b.yaml")
+    assert not decision.allows(tmp_path.parent / "b.yaml")
+    assert not decision.allows(Path(str(tmp_path) + "x") / "b.yaml")
+    assert decide(True).everything and not decide(False).everything
+    assert os.environ.get("HRISIM_TRUST") is None and not decide().everything
