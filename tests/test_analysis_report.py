@@ -107,8 +107,9 @@ def test_linearised_A_equals_closed_form_and_modes_at_zeta(zeta):
     # the compiled system is shared between diagrams of one structure; linearise reads the
     # tunable values through it, so bind this diagram's blocks first
     d.system.blocks, d.system.disabled = d.blocks, d.disabled
-    ss, op = linearize(d, ["robot.tau_ext"], ["robot.q"])
-    assert op.is_equilibrium
+    lin = linearize(d, ["robot.tau_ext"], ["robot.q"])
+    ss, op = lin.ss, lin.point
+    assert op.is_equilibrium and op.how == "initial" and lin.dt == 0
     M = arm_model(load_robot("planar3")).eval("M", Q_INIT)
     Kd = design(M, 18.0, zeta)
     np.testing.assert_allclose(d.blocks["pd"].Kd, Kd, atol=1e-12)

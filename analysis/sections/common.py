@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -119,31 +118,26 @@ class Context:
         section.figure(name, caption)
 
     def linearize(self, diagram, inputs, outputs, equilibrium=False):
-        """``hrisim.core.linearize.linearize`` with its warnings collected, not printed."""
+        """``hrisim.core.linearize.linearize``: (model, operating point, notes on the point)."""
         from hrisim.core.linearize import linearize
 
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ss, op = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
-        return ss, op, [str(w.message) for w in caught]
+        lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
+        return lin.ss, lin.point, list(lin.point.notes)
 
     def linearize_at_rest(self, diagram, inputs, outputs):
         """Linearise at the initial state; if that is not an equilibrium, at the equilibrium
         Newton's method finds from it, when it finds one (otherwise at the initial state)."""
-        ss, op, warns = self.linearize(diagram, inputs, outputs)
+        ss, op, notes = self.linearize(diagram, inputs, outputs)
         if op.is_equilibrium:
-            return ss, op, warns
-        try:
-            ss_eq, op_eq, more = self.linearize(diagram, inputs, outputs, equilibrium=True)
-        except (ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
-            return ss, op, warns + [f"no equilibrium found from the initial state ({exc}); "
-                                    "linearised at the initial state"]
-        if op_eq.is_equilibrium and np.all(np.isfinite(op_eq.x)):
-            return ss_eq, op_eq, [f"the initial state is not an equilibrium (|xdot| = "
-                                  f"{op.xdot_norm:.3g}); linearised at the equilibrium found "
-                                  "from it"]
-        return ss, op, warns + ["no equilibrium found from the initial state; linearised at "
-                                "the initial state"]
+            return ss, op, notes
+        ss_eq, op_eq, more = self.linearize(diagram, inputs, outputs, equilibrium=True)
+        if op_eq.is_equilibrium:
+            return ss_eq, op_eq, more + [f"the initial state is not an equilibrium (|xdot| = "
+                                         f"{op.xdot_norm:.3g}); linearised at the equilibrium "
+                                         "found from it"]
+        return ss, op, notes + more + [f"no equilibrium found from the initial state; "
+                                       f"linearised at the initial state, |xdot| = "
+                                       f"{op.xdot_norm:.3g} (not an equilibrium)"]
 
     def driven(self, block: str, port: str, diagram=None) -> bool:
         """Whether an input port is wired (not left at its default)."""

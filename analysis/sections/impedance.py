@@ -145,7 +145,7 @@ def _linearised(ctx: Context, imp: str, q_op: np.ndarray, friction, K, D, Lam) -
     return {"poles": poles, "dropped": dropped, "damp_zeta": damp_zeta,
             "cartesian_poles": expected, "match": float(max(distance)),
             "other_poles": np.array(remaining), "op": op, "warnings": warns,
-            "q": op.x[iq], "friction": np.asarray(d.blocks[robot].friction, dtype=float)}
+            "q": op.state[iq], "friction": np.asarray(d.blocks[robot].friction, dtype=float)}
 
 
 ZERO_POLE = 1e-6  # |s| below which a pole is shown as 0 (the self-motion's free position)
@@ -175,7 +175,7 @@ def impedance_section(ctx: Context) -> Section | None:
         n = arm.n
         ss, op, warns = ctx.linearize_at_rest(d0, [], [f"{robot}.q"])
         if op.is_equilibrium:
-            q_op = op.x[state_indices(ss, robot, "q", n)]
+            q_op = op.state[state_indices(ss, robot, "q", n)]
             sec.text(f"Operating point: the equilibrium found from the initial state "
                      f"(|xdot| = {fmt(op.xdot_norm, 3)}).")
         else:

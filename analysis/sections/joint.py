@@ -78,7 +78,7 @@ def linear_case(ctx: Context, pd: str, q_op: np.ndarray, friction_override) -> d
     ss, op, warns = ctx.linearize_at_rest(d, inputs, [f"{robot}.q"])
     iq, iv = state_indices(ss, robot, "q", n), state_indices(ss, robot, "qdot", n)
     idx = iq + iv
-    q_eq = op.x[iq]
+    q_eq = op.state[iq]
     model = arm.model
     M = model.eval("M", q_eq)
     K = ctrl.Kp + gravity_jacobian(model, q_eq)

@@ -1,0 +1,116 @@
+"""Operating points: where a diagram is linearised and how that point was found.
+
+``newton`` solves r(v) = 0 (xdot = 0 for a continuous model, Phi(v) - v = 0 for a sampled
+one) with least-squares Newton steps, which also converge where the equilibria form a
+family (a redundant arm's self-motion) and the Jacobian is singular. ``trajectory_point``
+integrates the diagram to a time T (noise at its mean) to give a point on its trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..clock import Clock
+from .model import LinearizationError
+
+EQUILIBRIUM_TOLERANCE = 1e-8
+"""|xdot| (or |Phi(v) - v| / H) at or below which a point is called an equilibrium."""
+
+
+@dataclass
+class OperatingPoint:
+    """The point of a linearisation.
+
+    ``how`` is ``initial`` (the diagram's initial state), ``at`` (the initial state with
+    ``--at`` parameter values), ``equilibrium`` (Newton from one of those) or ``time`` (the
+    state at ``t`` on the simulated trajectory). ``xdot_norm`` is |xdot| there, for a sampled
+    model |v_k+1 - v_k| / H over one period.
+    """
+
+    how: str
+    x: np.ndarray  # every continuous state of the diagram
+    z: np.ndarray  # every discrete state
+    state: np.ndarray  # the linear model's states (free x, then z) in its order
+    t: float
+    xdot_norm: float
+    frozen_inputs: dict = field(default_factory=dict)
+    newton: dict | None = None  # converged, iterations, start, residual
+    notes: list = field(default_factory=list)
+
+    @property
+    def is_equilibrium(self) -> bool:
+        return bool(self.xdot_norm <= EQUILIBRIUM_TOLERANCE)
+
+
+def newton(residual, v0: np.ndarray, tol: float = 1e-12, iterations: int = 60) -> dict:
+    """Solve residual(v) = (r, dr/dv) = 0 from v0; returns v, converged, iterations, |r|."""
+    v = np.asarray(v0, dtype=float).copy()
+    r, J = residual(v)
+    norm = float(np.linalg.norm(r))
+    for k in range(iterations):
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+            return {"v": v, "converged": False, "iterations": k, "residual": np.inf}
+        if norm <= tol * max(1.0, float(np.linalg.norm(v))):
+            return {"v": v, "converged": True, "iterations": k, "residual": norm}
+        step = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
+        scale = 1.0
+        while scale > 1e-6:  # backtrack until |r| decreases
+            r_new, J_new = residual(v + scale * step)
+            new = float(np.linalg.norm(r_new))
+            if np.isfinite(new) and new < norm:
+                break
+            scale /= 2.0
+        else:
+            return {"v": v, "converged": False, "iterations": k, "residual": norm}
+        v, r, J, norm = v + scale * step, r_new, J_new, new
+    return {"v": v, "converged": norm <= tol * max(1.0, float(np.linalg.norm(v))),
+            "iterations": iterations, "residual": norm}
+
+
+def trajectory_point(diagram, t_end: float, rtol: float = 1e-10) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """(x, z) just after the instant at ``t_end`` of the diagram's run from its initial
+    state, with table sources (noise) at their mean; cvodes between instants and events."""
+    from .model import EquationModel
+
+    if diagram.events:
+        raise LinearizationError("--at-time integrates the diagram without its state events "
+                                 f"({len(diagram.events)} in this diagram): give --at values "
+                                 "or --equilibrium instead")
+    model = EquationModel(diagram)
+    system = diagram.system
+    t, X, Z, P, E = system.symbols
+    args_out = [ca.substitute(expr, ca.vertcat(P, E), ca.DM(np.r_[system.p0(),
+                                                                  model.e_fixed]))
+                for expr in (system.XDOT, system.ZNEXT)]
+    if system.w.size:
+        args_out = [ca.substitute(e, system.W, ca.DM.zeros(system.w.size)) for e in args_out]
+    xdot, znext = args_out
+    g = ca.Function("g", [t, X, Z], [znext])
+    sampled = {n: diagram.blocks[n].sampling for n in system.z.slots}
+    events = sorted({s for n, b in diagram.blocks.items() if n not in diagram.disabled
+                     for s in b.time_events() if 0 < s < t_end})
+    clock = Clock([t_end, *events, *(v for s in sampled.values() for v in (s.period,
+                                                                           s.offset))])
+    end = clock.ticks(t_end)
+    due: dict[int, np.ndarray] = {}
+    for name, s in sampled.items():
+        for tick in clock.hits(s.period, s.offset, end).tolist():
+            due.setdefault(tick, np.zeros(system.z.size))[system.z.slots[name].slice] = 1.0
+    bounds = sorted({0, end, *due, *(clock.ticks(s) for s in events)})
+    x, z = system.x0(), system.z0()
+    dae = {"x": X, "t": t, "p": Z, "ode": xdot}
+    for a, b in zip(bounds, bounds[1:] + [None]):
+        if a in due:
+            z = np.where(due[a] > 0.5, np.asarray(g(clock.time(a), x, z)).reshape(-1), z)
+        if b is None or not x.size:
+            continue
+        F = ca.integrator("to_time", "cvodes", dae, clock.time(a), clock.time(b),
+                          {"reltol": rtol, "abstol": rtol * 1e-2})
+        x = np.asarray(F(x0=x, p=z)["xf"]).reshape(-1)
+        if not np.all(np.isfinite(x)):
+            raise LinearizationError(f"the state is not finite at t = {clock.time(b):g} s")
+    return x, z
