@@ -270,7 +270,7 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     x_names = _state_names(diagram, system, y, y_names, x)
     if timed:
         x_names.append(CLOCK_NAME)
-        units[CLOCK_NAME] = units[f"der({CLOCK_NAME})"] = "s"
+        units[CLOCK_NAME] = "s"
     units["cs_step"] = "s"
     x0 = np.concatenate([system.x0(), [0.0] if timed else []])
     ode = ca.Function("ode", [xs, u, p], [xdot])

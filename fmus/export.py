@@ -9,7 +9,13 @@ binary elsewhere.
 
 Variables are Reals whose value reference is their position in the array
 ``x | der(x) | u | y | p | cs_step`` (see ``c/fmi2_wrapper.c``); outputs that are states
-are exposed as the state variables themselves.
+are exposed as the state variables themselves.  Directional derivatives
+(``fmi2GetDirectionalDerivative``) come from CasADi's forward mode::
+
+    [d der(x); d y] = d(ode, out)/d(x, u, p) . [dx; du; dp]
+
+Co-Simulation integrates with fixed-step RK4 at the parameter ``cs_step``; the tolerance
+given to ``fmi2SetupExperiment`` is not used (the model description says so).
 """
 
 from __future__ import annotations
@@ -29,12 +35,18 @@ import casadi
 import fmpy
 
 from .spec import CS_STEP_NAME, FmuModelSpec
+from .units import ANGLE_DISPLAY, base_unit
 
 _WRAPPER = pathlib.Path(__file__).with_name("c") / "fmi2_wrapper.c"
 _FMI_HEADERS = pathlib.Path(fmpy.__file__).with_name("c-code")
 _CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wl,-z,defs")
 _GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_CS_NOTE = ("Co-Simulation integrates with fixed-step RK4 at the parameter cs_step (inputs "
+            "held over the communication step); the tolerance of fmi2SetupExperiment is not "
+            "used.")
+_CS_STEP_DESCRIPTION = ("internal fixed step of the RK4 integrator of fmi2DoStep "
+                        "(Co-Simulation; replaces a tolerance)")
 
 
 @dataclass(frozen=True)
@@ -45,20 +57,26 @@ class _Variable:
     initial: str | None = None
     start: float | None = None
     derivative: int | None = None
+    description: str = ""
 
 
 def _variables(spec: FmuModelSpec, own_outputs: list[str]) -> list[_Variable]:
     """All model variables, ordered by value reference (= index - 1)."""
+    text = spec.descriptions.get
     states = [_Variable(n, "output" if n in spec.output_names else "local", "continuous",
-                        "exact", float(v)) for n, v in zip(spec.state_names, spec.x0)]
-    derivatives = [_Variable(f"der({n})", "local", "continuous", "calculated", derivative=i + 1)
+                        "exact", float(v), description=text(n, f"state {n}"))
+              for n, v in zip(spec.state_names, spec.x0)]
+    derivatives = [_Variable(f"der({n})", "local", "continuous", "calculated", derivative=i + 1,
+                             description=text(f"der({n})", f"time derivative of {n}"))
                    for i, n in enumerate(spec.state_names)]
-    inputs = [_Variable(n, "input", "continuous", start=float(v))
+    inputs = [_Variable(n, "input", "continuous", start=float(v), description=text(n, ""))
               for n, v in zip(spec.input_names, spec.u0)]
-    outputs = [_Variable(n, "output", "continuous", "calculated") for n in own_outputs]
-    parameters = [_Variable(n, "parameter", "tunable", start=float(v))
+    outputs = [_Variable(n, "output", "continuous", "calculated", description=text(n, ""))
+               for n in own_outputs]
+    parameters = [_Variable(n, "parameter", "tunable", start=float(v), description=text(n, ""))
                   for n, v in zip(spec.parameter_names, spec.p0)]
-    cs_step = _Variable(CS_STEP_NAME, "parameter", "fixed", start=float(spec.cs_step))
+    cs_step = _Variable(CS_STEP_NAME, "parameter", "fixed", start=float(spec.cs_step),
+                        description=text(CS_STEP_NAME, _CS_STEP_DESCRIPTION))
     return states + derivatives + inputs + outputs + parameters + [cs_step]
 
 
@@ -102,8 +120,32 @@ def _attr(value) -> str:
     return '"' + escape(str(value), {'"': "&quot;"}) + '"'
 
 
+def _unit_definitions(units: set[str]) -> list[str]:
+    """``<UnitDefinitions>``: every unit with its ``BaseUnit``; ``rad`` displayed in deg."""
+    if not units:
+        return []
+    lines = ["  <UnitDefinitions>"]
+    for unit in sorted(units):
+        lines += [f"    <Unit name={_attr(unit)}>", f"      {base_unit(unit).xml()}"]
+        if unit == "rad":
+            name, factor = ANGLE_DISPLAY
+            lines.append(f'      <DisplayUnit name="{name}" factor="{factor!r}"/>')
+        lines.append("    </Unit>")
+    return lines + ["  </UnitDefinitions>"]
+
+
+def _default_experiment(spec) -> str:
+    e = spec.experiment
+    attrs = {"startTime": e.start_time, "stopTime": e.stop_time, "tolerance": e.tolerance,
+             "stepSize": e.step_size if e.step_size is not None else spec.cs_step}
+    text = "".join(f' {k}="{float(v)!r}"' for k, v in attrs.items() if v is not None)
+    return f"  <DefaultExperiment{text}/>"
+
+
 def _model_description(spec, variables, structure) -> str:
     mid = spec.model_identifier
+    description = spec.description.strip()
+    description += ("" if not description or description.endswith(".") else ".") + " " + _CS_NOTE
     tool = (f"hrisim {importlib.metadata.version('hrisim')} "
             f"with CasADi {casadi.__version__} code generation")
     # the wrapper includes the CasADi source: one translation unit
@@ -111,32 +153,34 @@ def _model_description(spec, variables, structure) -> str:
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         (f'<fmiModelDescription fmiVersion="2.0" modelName={_attr(spec.model_name)}'
-         f" guid={_attr(_GUID_PLACEHOLDER)} description={_attr(spec.description)}"
+         f" guid={_attr(_GUID_PLACEHOLDER)} description={_attr(description)}"
          f' generationTool={_attr(tool)} variableNamingConvention="structured"'
          ' numberOfEventIndicators="0">'),
         (f'  <ModelExchange modelIdentifier="{mid}" completedIntegratorStepNotNeeded="true"'
-         ' canGetAndSetFMUstate="true" canSerializeFMUstate="true">'),
+         ' canGetAndSetFMUstate="true" canSerializeFMUstate="true"'
+         ' providesDirectionalDerivative="true">'),
         *sources,
         "  </ModelExchange>",
         (f'  <CoSimulation modelIdentifier="{mid}" canHandleVariableCommunicationStepSize="true"'
-         ' canGetAndSetFMUstate="true" canSerializeFMUstate="true">'),
+         ' canGetAndSetFMUstate="true" canSerializeFMUstate="true"'
+         ' providesDirectionalDerivative="true">'),
         *sources,
         "  </CoSimulation>",
     ]
-    units = sorted(set(spec.units.values()))
-    if units:
-        lines += ["  <UnitDefinitions>", *(f"    <Unit name={_attr(u)}/>" for u in units),
-                  "  </UnitDefinitions>"]
+    lines += _unit_definitions(set(spec.units.values()))
     lines += [
         "  <LogCategories>",
         '    <Category name="logStatusError" description="Errors (always reported)"/>',
         '    <Category name="logCalls" description="Every call of an fmi2 function"/>',
         "  </LogCategories>",
+        _default_experiment(spec),
         "  <ModelVariables>",
     ]
     for vr, v in enumerate(variables):
-        head = (f"    <ScalarVariable name={_attr(v.name)} valueReference=\"{vr}\""
-                f' causality="{v.causality}" variability="{v.variability}"')
+        head = f"    <ScalarVariable name={_attr(v.name)} valueReference=\"{vr}\""
+        if v.description:
+            head += f" description={_attr(v.description)}"
+        head += f' causality="{v.causality}" variability="{v.variability}"'
         if v.initial:
             head += f' initial="{v.initial}"'
         real = "<Real"
@@ -146,6 +190,8 @@ def _model_description(spec, variables, structure) -> str:
             real += f' derivative="{v.derivative}"'
         if v.name in spec.units:
             real += f" unit={_attr(spec.units[v.name])}"
+            if spec.units[v.name] == "rad":
+                real += f' displayUnit="{ANGLE_DISPLAY[0]}"'
         lines += [f"    <!-- index {vr + 1} -->", head + ">", f"      {real}/>",
                   "    </ScalarVariable>"]
     lines.append("  </ModelVariables>")
@@ -159,7 +205,7 @@ def _config_header(spec, variables, casadi_name, ny) -> str:
     names = ",\n    ".join(f'"{v.name}"' for v in variables)
     start = ",\n    ".join(repr(v.start if v.start is not None else 0.0) for v in variables)
     sizes = "".join(f"#define MODEL_{fn.upper()}_SZ_{kind} {mid}_{fn}_SZ_{kind}\n"
-                    for fn in ("ode", "out") for kind in ("ARG", "RES", "IW", "W"))
+                    for fn in ("ode", "out", "fwd") for kind in ("ARG", "RES", "IW", "W"))
     return (
         f"/* Definitions of the model {mid} for fmi2_wrapper.c */\n"
         "#ifndef FMU_MODEL_H\n#define FMU_MODEL_H\n\n"
@@ -168,7 +214,8 @@ def _config_header(spec, variables, casadi_name, ny) -> str:
         f'#define MODEL_GUID "{_GUID_PLACEHOLDER}"\n'
         f"#define NX {len(spec.state_names)}\n#define NU {len(spec.input_names)}\n"
         f"#define NY {ny}\n#define NP {len(spec.parameter_names)}\n\n"
-        f"#define MODEL_ODE {mid}_ode\n#define MODEL_OUT {mid}_out\n{sizes}\n"
+        f"#define MODEL_ODE {mid}_ode\n#define MODEL_OUT {mid}_out\n"
+        f"#define MODEL_FWD {mid}_fwd\n{sizes}\n"
         "/* by value reference */\n"
         f"static const char *const model_names[] = {{\n    {names}\n}};\n\n"
         f"static const double model_start[] = {{\n    {start}\n}};\n\n"
@@ -182,6 +229,12 @@ def _casadi_sources(spec, x, u, p, xdot, y_own, name) -> dict[str, str]:
                                       "prefix": f"{mid}_casadi"})
     gen.add(casadi.Function(f"{mid}_ode", [x, u, p], [xdot]))
     gen.add(casadi.Function(f"{mid}_out", [x, u, p], [y_own]))
+    # forward mode: (der(x), y) in the direction (dx, du, dp)
+    seeds = [casadi.SX.sym(f"d{k}", v.numel()) for k, v in zip("xup", (x, u, p))]
+    known, direction = casadi.vertcat(x, u, p), casadi.vertcat(*seeds)
+    gen.add(casadi.Function(f"{mid}_fwd", [x, u, p, *seeds],
+                            [casadi.jtimes(xdot, known, direction),
+                             casadi.jtimes(y_own, known, direction)]))
     with tempfile.TemporaryDirectory() as tmp:
         gen.generate(tmp + os.sep)
         return {f"sources/{name}{ext}": pathlib.Path(tmp, name + ext).read_text()

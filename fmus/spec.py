@@ -8,10 +8,45 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
+from .units import fmi_unit, per_second
+
 CS_STEP_NAME = "cs_step"
 """Name of the FMU parameter holding the internal co-simulation step."""
 
 _NAME = re.compile(r"[A-Za-z_]\w*(\[\d+(,\d+)*\])?(\.[A-Za-z_]\w*(\[\d+(,\d+)*\])?)*", re.ASCII)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """The FMI ``DefaultExperiment`` of an FMU: what an importer runs when told nothing else.
+
+    Parameters
+    ----------
+    start_time : float
+        Start time (s).
+    stop_time : float, optional
+        Stop time (s); none by default (an importer chooses).
+    tolerance : float, optional
+        Relative tolerance for an integrator of the importer (Model Exchange).
+    step_size : float, optional
+        Communication step (s); the model's ``cs_step`` when not given.
+    """
+
+    start_time: float = 0.0
+    stop_time: float | None = None
+    tolerance: float | None = None
+    step_size: float | None = None
+
+    def __post_init__(self):
+        if not np.isfinite(self.start_time):
+            raise ValueError(f"start time must be finite, got {self.start_time}")
+        if self.stop_time is not None and not self.stop_time > self.start_time:
+            raise ValueError(f"stop time {self.stop_time} must be after the start time "
+                             f"{self.start_time}")
+        for name in ("tolerance", "step_size"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value}")
 
 
 @dataclass(frozen=True)
@@ -21,7 +56,8 @@ class FmuModelSpec:
     Parameters
     ----------
     model_name : str
-        Model name; sanitised to a C identifier it is also the FMI ``modelIdentifier``.
+        Model name; sanitised to a C and CasADi identifier (letters, digits and single
+        underscores, starting with a letter) it is also the FMI ``modelIdentifier``.
     description : str
         One-line description written into the model description.
     ode, output : casadi.Function
@@ -36,10 +72,16 @@ class FmuModelSpec:
         Start values of states, inputs and parameters.
     units : dict of str to str, optional
         Unit of a variable, by variable name (states, ``der(...)`` derivatives, inputs,
-        outputs, parameters, ``cs_step``).
+        outputs, parameters, ``cs_step``), in FMI spelling (``N.m``, ``rad/s2``) or hrisim's
+        (``N*m``, ``m^2``); stored in FMI spelling.  A state derivative without a unit gets
+        the state's unit per second.
+    descriptions : dict of str to str, optional
+        One-line description of a variable, by variable name.
     cs_step : float, optional
         Internal fixed step of the RK4 integrator of ``fmi2DoStep``; the FMU exposes it as
         the fixed parameter ``cs_step``.
+    experiment : Experiment, optional
+        The default experiment; start time 0 and step ``cs_step`` when not given.
 
     Raises
     ------
@@ -61,7 +103,9 @@ class FmuModelSpec:
     parameter_names: list[str]
     p0: np.ndarray
     units: dict[str, str] = field(default_factory=dict)
+    descriptions: dict[str, str] = field(default_factory=dict)
     cs_step: float = 1e-3
+    experiment: Experiment | None = None
 
     def __post_init__(self):
         for attr, names in (("x0", self.state_names), ("u0", self.input_names),
@@ -75,10 +119,19 @@ class FmuModelSpec:
             object.__setattr__(self, attr, value)
         if not self.state_names:
             raise ValueError("the model needs at least one state")
-        if not re.sub(r"\W", "", self.model_name, flags=re.ASCII):
-            raise ValueError(f"model name {self.model_name!r} has no identifier characters")
+        if not re.search(r"[A-Za-z0-9]", self.model_name):
+            raise ValueError(f"model name {self.model_name!r} has no letters or digits; name "
+                             "the model (e.g. the diagram file) with at least one")
         if not (np.isfinite(self.cs_step) and self.cs_step > 0):
             raise ValueError(f"cs_step must be positive, got {self.cs_step}")
+        if self.experiment is None:
+            object.__setattr__(self, "experiment", Experiment(step_size=self.cs_step))
+        units = {name: self._unit(name, unit)
+                 for name, unit in {CS_STEP_NAME: "s", **self.units}.items()}
+        for name in self.state_names:
+            if name in units and f"der({name})" not in units:
+                units[f"der({name})"] = per_second(units[name])
+        object.__setattr__(self, "units", units)
         sizes = (len(self.state_names), len(self.input_names), len(self.parameter_names))
         _check_function("ode", self.ode, sizes, len(self.state_names))
         _check_function("output", self.output, sizes, len(self.output_names))
@@ -107,9 +160,23 @@ class FmuModelSpec:
 
     @property
     def model_identifier(self) -> str:
-        """The model name as a C identifier, used as FMI ``modelIdentifier``."""
-        ident = re.sub(r"\W", "_", self.model_name, flags=re.ASCII)
-        return "_" + ident if ident[0].isdigit() else ident
+        """The model name as a C and CasADi identifier, used as FMI ``modelIdentifier``.
+
+        Runs of other characters become one ``_``, leading and trailing ones are dropped,
+        and a name that starts with a digit gets the prefix ``model_``: ``_x`` gives ``x``,
+        ``2-link arm`` gives ``model_2_link_arm``.
+        """
+        ident = re.sub(r"[^A-Za-z0-9]+", "_", self.model_name).strip("_")
+        return "model_" + ident if ident[0].isdigit() else ident
+
+    @staticmethod
+    def _unit(name: str, unit) -> str:
+        if not isinstance(unit, str) or not unit:
+            raise ValueError(f"unit of {name!r} must be a non-empty string")
+        try:
+            return fmi_unit(unit)
+        except ValueError as exc:
+            raise ValueError(f"variable {name!r}: {exc}") from None
 
     def _check_names(self):
         states = set(self.state_names)
@@ -122,11 +189,12 @@ class FmuModelSpec:
         if duplicates or len(set(self.output_names)) != len(self.output_names):
             raise ValueError(f"duplicate variable names: {duplicates or self.output_names}")
         known = set(names) | {f"der({n})" for n in self.state_names}
-        unknown = sorted(set(self.units) - known)
-        if unknown:
-            raise ValueError(f"units given for unknown variables: {unknown}")
-        if not all(isinstance(u, str) and u for u in self.units.values()):
-            raise ValueError("units must be non-empty strings")
+        for label, given in (("units", self.units), ("descriptions", self.descriptions)):
+            unknown = sorted(set(given) - known)
+            if unknown:
+                raise ValueError(f"{label} given for unknown variables: {unknown}")
+        if not all(isinstance(d, str) for d in self.descriptions.values()):
+            raise ValueError("descriptions must be strings")
 
 
 def _check_function(label, f, sizes, n_out):

@@ -80,7 +80,7 @@ def test_loop_fmu_variables(loop_fmu):
     assert float(variables["pd.Kp[2,2]"].start) == 18.0
     assert float(variables["pd.Kp[2,1]"].start) == 0.0
     assert float(variables["pd.Kd[3,3]"].start) == 12.0
-    assert variables["pd.Kp[1,1]"].unit == "N*m/rad"
+    assert variables["pd.Kp[1,1]"].unit == "N.m/rad"  # FMI spelling
     assert variables["robot.friction[1]"].variability == "tunable"
     assert not any(n.endswith("__enabled__") for n in variables)
 

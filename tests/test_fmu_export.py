@@ -18,11 +18,14 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Real,
 )
 from fmpy.validation import validate_fmu
+from hrisim.blocks.robot.params import load_robot
 from hrisim.fmus.export import build_fingerprint, export_fmu
 from hrisim.fmus.inspect import FmuError, check_fmu, describe_fmu
-from hrisim.fmus.spec import FmuModelSpec
+from hrisim.fmus.plant import plant_fmu_spec, plant_variable_names
+from hrisim.fmus.spec import Experiment, FmuModelSpec
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
@@ -96,7 +99,7 @@ class Log:
         self.messages.append((status, category.decode(), message.decode()))
 
 
-def instance(path, unzipdir, cls=FMU2Slave, name="inst", log=None, start=None):
+def instance(path, unzipdir, cls=FMU2Slave, name="inst", log=None, start=None, stop_time=None):
     """An instance in Step Complete (CS) or Continuous-Time Mode (ME)."""
     md = read_model_description(path)
     interface = md.coSimulation if cls is FMU2Slave else md.modelExchange
@@ -104,7 +107,7 @@ def instance(path, unzipdir, cls=FMU2Slave, name="inst", log=None, start=None):
               instanceName=name)
     fmu.instantiate(callbacks=log.callbacks if log else None)
     fmu.vrs = {v.name: v.valueReference for v in md.modelVariables}
-    fmu.setupExperiment(startTime=0.0)
+    fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
     for key, value in (start or {}).items():
         fmu.setReal([fmu.vrs[key]], [value])
     fmu.enterInitializationMode()
@@ -372,3 +375,184 @@ def test_model_without_inputs_and_parameters(tmp_path):
     assert validate_fmu(str(fmu)) == []
     result = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=1.0, output_interval=0.1)
     assert np.max(np.abs(result["x"] - 2.0 * np.exp(-result["time"]))) < 1e-12
+
+
+def test_stop_time_is_enforced_in_co_simulation(msd, tmp_path):
+    log = Log()
+    fmu = instance(msd, extract(msd, unzipdir=tmp_path), log=log, stop_time=0.05)
+    run(fmu, ["pos"], 0.0, 5, 0.01)  # ends on the stop time (up to rounding of 5 x 0.01)
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.05, 0.01)
+    assert log.messages[-1][0] == 3  # fmi2Error
+    assert "ends after the stop time 0.050000000000000003" in log.messages[-1][2]
+    free = instance(msd, extract(msd, unzipdir=tmp_path / "free"), name="free")
+    assert run(free, ["pos"], 0.0, 6, 0.01).shape == (6, 1)  # no stop time: no limit
+
+
+def test_default_experiment(msd, tmp_path):
+    experiment = read_model_description(msd).defaultExperiment
+    assert (experiment.startTime, experiment.stopTime, experiment.tolerance) == ("0.0", None,
+                                                                                 None)
+    assert float(experiment.stepSize) == 1e-3  # the cs_step
+    spec = msd_spec()
+    spec = FmuModelSpec(**{**vars(spec), "experiment": Experiment(0.0, 2.5, 1e-7, 0.01)})
+    path = export_fmu(spec, tmp_path / "msd.fmu")
+    experiment = read_model_description(path).defaultExperiment
+    assert [float(getattr(experiment, k)) for k in ("startTime", "stopTime", "tolerance",
+                                                    "stepSize")] == [0.0, 2.5, 1e-7, 0.01]
+    result = simulate_fmu(path, fmi_type="CoSimulation", output=["pos"])
+    assert result["time"][-1] == pytest.approx(2.5) and result["time"][1] == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="stop time 0.0 must be after the start time 1.0"):
+        Experiment(1.0, 0.0)
+
+
+def test_units_have_base_units_and_angles_display_in_degrees(tmp_path):
+    spec = pendulums_spec()
+    units = {"q[1]": "rad", "q[2]": "rad", "qdot[1]": "rad/s", "tau[1]": "N*m",
+             "tau[2]": "N.m", "g": "m/s^2", "d": "N*m*s/rad", "k": "N*m/rad"}
+    spec = FmuModelSpec(**{**vars(spec), "units": units})
+    assert spec.units["der(qdot[1])"] == "rad/s2" and spec.units["tau[1]"] == "N.m"
+    md = read_model_description(export_fmu(spec, tmp_path / "p.fmu"))
+    defined = {u.name: u for u in md.unitDefinitions}
+    assert sorted(defined) == ["N.m", "N.m.s/rad", "N.m/rad", "m/s2", "rad", "rad/s", "rad/s2",
+                               "s"]
+    exponents = {name: {k: getattr(u.baseUnit, k) for k in ("kg", "m", "s", "A", "K", "mol",
+                                                             "cd", "rad")
+                        if getattr(u.baseUnit, k)} for name, u in defined.items()}
+    assert exponents == {"N.m": {"kg": 1, "m": 2, "s": -2}, "rad": {"rad": 1},
+                         "rad/s": {"s": -1, "rad": 1}, "rad/s2": {"s": -2, "rad": 1},
+                         "m/s2": {"m": 1, "s": -2}, "s": {"s": 1},
+                         "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+                         "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1}}
+    assert all(float(u.baseUnit.factor) == 1.0 for u in defined.values())
+    (deg,) = defined["rad"].displayUnits
+    assert deg.name == "deg" and float(deg.factor) == pytest.approx(180.0 / np.pi, rel=1e-15)
+    variables = {v.name: v for v in md.modelVariables}
+    assert variables["q[2]"].displayUnit == "deg" and variables["qdot[1]"].displayUnit is None
+    assert variables["der(q[1])"].unit == "rad/s" and variables["qdot[2]"].unit is None
+
+
+def test_descriptions_and_the_unused_tolerance(msd):
+    md = read_model_description(msd)
+    assert md.description.startswith("Mass-spring-damper. Co-Simulation integrates with "
+                                      "fixed-step RK4 at the parameter cs_step")
+    assert "tolerance of fmi2SetupExperiment is not used" in md.description
+    descriptions = {v.name: v.description for v in md.modelVariables}
+    assert descriptions["der(vel)"] == "time derivative of vel"
+    assert descriptions["cs_step"].startswith("internal fixed step of the RK4 integrator")
+
+
+@pytest.mark.parametrize("name, identifier", [
+    ("_x", "x"), ("2-link arm", "model_2_link_arm"), ("a__b_", "a_b"), ("ok", "ok")])
+def test_model_identifiers_are_c_and_casadi_names(tmp_path, name, identifier):
+    spec = msd_spec()
+    spec = FmuModelSpec(**{**vars(spec), "model_name": name})
+    assert spec.model_identifier == identifier
+    md = read_model_description(export_fmu(spec, tmp_path / "m.fmu"))
+    assert md.modelName == name and md.coSimulation.modelIdentifier == identifier
+    with pytest.raises(ValueError, match="no letters or digits"):
+        FmuModelSpec(**{**vars(spec), "model_name": "__"})
+
+
+def directional_and_finite_differences(fmu, unknowns, knowns, setter, h=1e-6):
+    """The Jacobian d unknowns / d knowns from fmi2GetDirectionalDerivative (one column per
+    known) and by central finite differences, setting a known with ``setter(name, value)``."""
+    vr = [fmu.vrs[n] for n in unknowns]
+    exact = np.array([fmu.getDirectionalDerivative(vr, [fmu.vrs[k]], [1.0])
+                      for k in knowns]).T
+    numeric = np.zeros_like(exact)
+    for j, name in enumerate(knowns):
+        (value,) = fmu.getReal([fmu.vrs[name]])
+        values = []
+        for delta in (h, -h):
+            setter(name, value + delta)
+            values.append(np.array(fmu.getReal(vr)))
+        setter(name, value)
+        numeric[:, j] = (values[0] - values[1]) / (2 * h)
+    return exact, numeric
+
+
+def setter(fmu, states=()):
+    """Set a variable; states through fmi2SetContinuousStates (Model Exchange)."""
+    def set_value(name, value):
+        if name in states:
+            x = (fmi2Real * len(states))()
+            fmu.getContinuousStates(x, len(states))
+            x[states.index(name)] = value
+            fmu.setContinuousStates(x, len(states))
+        else:
+            fmu.setReal([fmu.vrs[name]], [value])
+    return set_value
+
+
+def test_directional_derivatives_match_finite_differences_me(pendulums, tmp_path):
+    fmu = instance(pendulums, extract(pendulums, unzipdir=tmp_path), cls=FMU2Model,
+                   start={"tau[1]": 0.3, "k": 1.7})
+    states = ["q[1]", "q[2]", "qdot[1]", "qdot[2]"]
+    unknowns = [f"der({n})" for n in states] + ["ee[1]", "ee[2]", "q[2]"]
+    exact, numeric = directional_and_finite_differences(
+        fmu, unknowns, states + ["tau[1]", "tau[2]"], setter(fmu, states))
+    assert np.abs(exact - numeric).max() < 1e-8
+    # the closed form of two rows
+    q = np.array([0.5, -0.2])
+    np.testing.assert_allclose(exact[3], [1.7, -9.81 * np.cos(q[1]) - 1.7, 0, -0.1, 0, 1],
+                               rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(exact[6], [0, 1, 0, 0, 0, 0])  # q[2] is a state
+    # a combined direction is the sum of the single ones
+    vr = [fmu.vrs[n] for n in unknowns]
+    both = fmu.getDirectionalDerivative(vr, [fmu.vrs["q[1]"], fmu.vrs["tau[2]"]], [2.0, -1.0])
+    np.testing.assert_allclose(both, 2.0 * exact[:, 0] - exact[:, 5], rtol=1e-14, atol=1e-15)
+
+
+def test_directional_derivatives_match_finite_differences_cs(msd, tmp_path):
+    fmu = instance(msd, extract(msd, unzipdir=tmp_path), start={"force": 0.7})
+    run(fmu, ["pos"], 0.0, 30, 0.01)  # somewhere along the trajectory
+    unknowns = ["fnet", "energy", "pos"]
+    exact, numeric = directional_and_finite_differences(fmu, unknowns, ["force", "c", "k", "m"],
+                                                        setter(fmu))
+    assert np.abs(exact - numeric).max() < 1e-8
+    pos, vel = fmu.getReal([fmu.vrs["pos"], fmu.vrs["vel"]])
+    np.testing.assert_allclose(exact[0], [1.0, -vel, -pos, 0.0], rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(exact[1], [0.0, 0.0, pos**2 / 2, vel**2 / 2], rtol=1e-14)
+    np.testing.assert_array_equal(exact[2], 0.0)  # a state does not depend on the inputs
+
+
+def test_directional_derivative_refuses_other_variables(msd, tmp_path):
+    log = Log()
+    fmu = instance(msd, extract(msd, unzipdir=tmp_path), log=log)
+    with pytest.raises(FMICallException):
+        fmu.getDirectionalDerivative([fmu.vrs["fnet"]], [fmu.vrs["cs_step"]], [1.0])
+    assert "known cs_step (value reference" in log.messages[-1][2]
+    with pytest.raises(FMICallException):
+        fmu.getDirectionalDerivative([fmu.vrs["force"]], [fmu.vrs["pos"]], [1.0])
+    assert "unknown force (value reference" in log.messages[-1][2]
+
+
+@pytest.fixture(scope="module")
+def plant(tmp_path_factory):
+    spec = plant_fmu_spec(load_robot("planar3"), friction=[0.5, 1.0, 0.2],
+                          q0=[-1.0, 0.6, 0.4], qdot0=[0.3, -0.2, 0.5])
+    return export_fmu(spec, tmp_path_factory.mktemp("plant") / "planar3_plant.fmu")
+
+
+def test_plant_directional_derivatives(plant, tmp_path):
+    unzipdir = extract(plant, unzipdir=tmp_path)
+    names = plant_variable_names(3)
+    states, inputs = names["states"], names["inputs"]
+    md = read_model_description(plant)
+    parameters = [v.name for v in md.modelVariables if v.causality == "parameter"
+                  and v.variability == "tunable"]
+    me = instance(plant, unzipdir, cls=FMU2Model, start={"tau[2]": 3.0, "tau_ext[1]": -1.0})
+    unknowns = [f"der({n})" for n in states] + ["x[1]", "x[2]", "xdot[1]", "xdot[2]", "m_kin",
+                                                "w"]
+    exact, numeric = directional_and_finite_differences(me, unknowns, states + inputs,
+                                                        setter(me, states))
+    error_me = np.abs(exact - numeric).max()
+    cs = instance(plant, unzipdir, name="cs", start={"tau[2]": 3.0})
+    run(cs, ["q[1]"], 0.0, 100, 1e-3)
+    exact, numeric = directional_and_finite_differences(
+        cs, names["outputs"], inputs + parameters, setter(cs))
+    error_cs = np.abs(exact - numeric).max()
+    assert not np.any(exact[:, :6])  # no direct feedthrough from tau, tau_ext
+    assert np.abs(exact[:, 6:]).max() > 0.1  # x, xdot, m_kin and w depend on the lengths
+    assert error_me < 1e-7 and error_cs < 1e-7, (error_me, error_cs)

@@ -15,6 +15,16 @@
  * Co-simulation integrates with the classical Runge-Kutta method (RK4) at the fixed
  * internal step cs_step, inputs held constant over the communication step; the last
  * sub-step is shortened so that every step ends exactly on the communication point.
+ * The tolerance of fmi2SetupExperiment is not used; a defined stop time is enforced
+ * (fmi2DoStep past it returns fmi2Error).
+ *
+ * Directional derivatives come from the CasADi forward-mode function MODEL_FWD:
+ *
+ *     [d der(x); d y] = d(ode, out)/d(x, u, p) . [dx; du; dp]
+ *
+ * a known is a state, input or parameter; an unknown a state derivative, an output or
+ * a state (whose derivative is its own seed: 0 in Co-Simulation, where states are not
+ * knowns).
  */
 #include <math.h>
 #include <stdarg.h>
@@ -40,11 +50,14 @@
 #define VR_STEP (VR_P + NP)
 #define NV (VR_STEP + 1)
 
+#define NK (NX + NU + NP) /* knowns of directional derivatives: x | u | p */
+
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
-#define SZ_ARG MAX2(MODEL_ODE_SZ_ARG, MODEL_OUT_SZ_ARG)
-#define SZ_RES MAX2(MODEL_ODE_SZ_RES, MODEL_OUT_SZ_RES)
-#define SZ_IW MAX2(MODEL_ODE_SZ_IW, MODEL_OUT_SZ_IW)
-#define SZ_W MAX2(MODEL_ODE_SZ_W, MODEL_OUT_SZ_W)
+#define MAX3(a, b, c) MAX2(MAX2(a, b), c)
+#define SZ_ARG MAX3(MODEL_ODE_SZ_ARG, MODEL_OUT_SZ_ARG, MODEL_FWD_SZ_ARG)
+#define SZ_RES MAX3(MODEL_ODE_SZ_RES, MODEL_OUT_SZ_RES, MODEL_FWD_SZ_RES)
+#define SZ_IW MAX3(MODEL_ODE_SZ_IW, MODEL_OUT_SZ_IW, MODEL_FWD_SZ_IW)
+#define SZ_W MAX3(MODEL_ODE_SZ_W, MODEL_OUT_SZ_W, MODEL_FWD_SZ_W)
 
 /* Modes of the FMI 2.0 state machine, as bit flags. */
 enum {
@@ -65,7 +78,9 @@ typedef struct {
     char guid[sizeof(MODEL_GUID)];
     int type;
     int mode;
+    int stop_defined;
     double time;
+    double stop_time;
     double v[NV];
 } Snapshot;
 
@@ -77,6 +92,8 @@ typedef struct {
     fmi2CallbackFunctions cb;
     double k[4][NX];
     double xt[NX];
+    double seed[NK + 1];
+    double dv[NX + NY + 1]; /* d der(x) | d y */
     const casadi_real *arg[SZ_ARG];
     casadi_real *res[SZ_RES];
     casadi_int iw[SZ_IW + 1];
@@ -164,6 +181,8 @@ static void rk4(Instance *m, double h) {
 static void set_start_values(Instance *m) {
     memcpy(m->s.v, model_start, sizeof m->s.v);
     m->s.time = 0.0;
+    m->s.stop_defined = 0;
+    m->s.stop_time = 0.0;
     m->s.mode = INSTANTIATED;
     m->stale = 1;
 }
@@ -261,11 +280,17 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined,
                                fmi2Real stopTime) {
     CHECK(INSTANTIATED, -1, "fmi2SetupExperiment");
+    /* Co-Simulation steps with fixed-step RK4 at cs_step: the tolerance is not used. */
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
+    if (!isfinite(startTime))
+        return error(m, "fmi2SetupExperiment: start time must be finite, got %g", startTime);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return error(m, "fmi2SetupExperiment: stop time %.17g is before the start time %.17g",
+                     stopTime, startTime);
     m->s.time = startTime;
+    m->s.stop_defined = stopTimeDefined ? 1 : 0;
+    m->s.stop_time = stopTime;
     return fmi2OK;
 }
 
@@ -427,15 +452,54 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     return fmi2OK;
 }
 
+/* Position of a known in x | u | p, or -1 when vr is not a state, input or parameter. */
+static long known_index(fmi2ValueReference vr) {
+    if (vr < VR_DX) return (long)(vr - VR_X);
+    if (vr >= VR_U && vr < VR_Y) return (long)(NX + vr - VR_U);
+    if (vr >= VR_P && vr < VR_STEP) return (long)(NX + NU + vr - VR_P);
+    return -1;
+}
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
                                         size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
-    CHECK(ANY_MODE, -1, "fmi2GetDirectionalDerivative");
-    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown;
-    (void)dvKnown, (void)dvUnknown;
-    return error(m, "fmi2GetDirectionalDerivative: not provided "
-                    "(providesDirectionalDerivative=\"false\")");
+    static const char fname[] = "fmi2GetDirectionalDerivative";
+    size_t i;
+    CHECK(GET_MODES, -1, fname);
+    if (check_refs(m, fname, vKnown_ref, nKnown, dvKnown, NV) != fmi2OK ||
+        check_refs(m, fname, vUnknown_ref, nUnknown, dvUnknown, NV) != fmi2OK)
+        return fmi2Error;
+    memset(m->seed, 0, sizeof m->seed);
+    for (i = 0; i < nKnown; i++) {
+        long k = known_index(vKnown_ref[i]);
+        if (k < 0)
+            return error(m, "%s: known %s (value reference %u) is not a state, input or "
+                         "parameter", fname, model_names[vKnown_ref[i]], vKnown_ref[i]);
+        m->seed[k] += dvKnown[i];
+    }
+    for (i = 0; i < nUnknown; i++) {
+        fmi2ValueReference vr = vUnknown_ref[i];
+        if (!(vr < VR_U || (vr >= VR_Y && vr < VR_P)))
+            return error(m, "%s: unknown %s (value reference %u) is not a state, state "
+                         "derivative or output", fname, model_names[vr], vr);
+    }
+    m->arg[0] = m->s.v + VR_X;
+    m->arg[1] = m->s.v + VR_U;
+    m->arg[2] = m->s.v + VR_P;
+    m->arg[3] = m->seed;
+    m->arg[4] = m->seed + NX;
+    m->arg[5] = m->seed + NX + NU;
+    m->res[0] = m->dv;
+    m->res[1] = m->dv + NX;
+    MODEL_FWD(m->arg, m->res, m->iw, m->w, 0);
+    for (i = 0; i < nUnknown; i++) {
+        fmi2ValueReference vr = vUnknown_ref[i];
+        if (vr < VR_DX) dvUnknown[i] = m->seed[vr];
+        else if (vr < VR_U) dvUnknown[i] = m->dv[vr - VR_DX];
+        else dvUnknown[i] = m->dv[NX + vr - VR_Y];
+    }
+    return fmi2OK;
 }
 
 /* ---- Model Exchange --------------------------------------------------------------- */
@@ -559,6 +623,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (fabs(t - m->s.time) > 1e-9 * MAX2(1.0, fabs(t)))
         return error(m, "fmi2DoStep: communication point %.17g differs from the FMU time %.17g",
                      t, m->s.time);
+    if (m->s.stop_defined && t + H > m->s.stop_time + 1e-9 * MAX2(1.0, fabs(m->s.stop_time)))
+        return error(m, "fmi2DoStep: the step from %.17g to %.17g ends after the stop time "
+                     "%.17g", t, t + H, m->s.stop_time);
     /* n - 1 full sub-steps, then one of length in (0, cs_step] up to exactly t + H */
     h = m->s.v[VR_STEP];
     if (!(H / h < 1e12))
