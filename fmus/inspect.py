@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import io
 import pathlib
 import re
 import zipfile
+from xml.etree import ElementTree
 
 import fmpy
 from fmpy.validation import validate_fmu
+
+from .elf import library_problem, required_functions
 
 _INDEXED = re.compile(r"(.*)\[(\d+(?:,\d+)*)\](\)?)")
 _SHOWN_STARTS = 4
@@ -26,24 +30,63 @@ def _read(path):
         raise FmuError(f"{path} is not an FMU: not a zip archive")
     with zipfile.ZipFile(path) as zf:
         names = zf.namelist()
-    if "modelDescription.xml" not in names:
-        raise FmuError(f"{path} is not an FMU: no modelDescription.xml in the archive")
+        if "modelDescription.xml" not in names:
+            raise FmuError(f"{path} is not an FMU: no modelDescription.xml in the archive")
+        _check_version(path, zf)
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for unreadable XML
-        raise FmuError(f"{path}: unreadable modelDescription.xml: {exc}") from exc
+        detail = str(exc) if type(exc) is Exception else f"{type(exc).__name__} {exc}"
+        raise FmuError(f"{path}: unreadable modelDescription.xml: {detail}") from exc
     return md, names
 
 
-def _platform_problem(md, names) -> str | None:
-    """A message if no interface has a binary for the running platform."""
+def _check_version(path, zf: zipfile.ZipFile) -> None:
+    """Refuse an FMI version hrisim cannot read, by name, before fmpy parses the file."""
+    try:
+        with zf.open("modelDescription.xml") as xml:
+            _, root = next(ElementTree.iterparse(xml, events=("start",)))
+    except (ElementTree.ParseError, StopIteration, zipfile.BadZipFile) as exc:
+        raise FmuError(f"{path}: unreadable modelDescription.xml: {exc}") from exc
+    version = root.get("fmiVersion")
+    if version is None:
+        raise FmuError(f"{path}: modelDescription.xml has no fmiVersion attribute")
+    if version.startswith("1."):
+        raise FmuError(f"{path} is an FMI {version} FMU, which hrisim does not support: "
+                       "export the model as FMI 2.0")
+    if version != "2.0" and not re.fullmatch(r"3\.\d+(\.\d+)?(-.*)?", version):
+        raise FmuError(f"{path}: fmiVersion {version!r} in modelDescription.xml is not an FMI "
+                       "version hrisim reads (2.0 or 3.0)")
+
+
+def _binary_problems(path, md, names) -> list[str]:
+    """Why the binaries for the running platform cannot be loaded: missing, or (checked
+    without loading them) truncated, foreign, or without the FMI functions fmpy binds."""
     platform = fmpy.platform if md.fmiVersion in ("1.0", "2.0") else fmpy.platform_tuple
-    ids = {i.modelIdentifier for i in (md.modelExchange, md.coSimulation) if i is not None}
-    if any(f"binaries/{platform}/{i}{fmpy.sharedLibraryExtension}" in names for i in ids):
-        return None
-    hint = "; it has sources: rebuild with `fmpy compile`" if any(
-        n.startswith("sources/") for n in names) else ""
-    return f"no binary for this platform ({platform}){hint}"
+    interfaces: dict[str, list[str]] = {}  # archive member -> the interfaces it serves
+    for kind, interface in (("me", md.modelExchange), ("cs", md.coSimulation)):
+        if interface is not None:
+            member = f"binaries/{platform}/{interface.modelIdentifier}" \
+                f"{fmpy.sharedLibraryExtension}"
+            interfaces.setdefault(member, []).append(kind)
+    present = {m: kinds for m, kinds in interfaces.items() if m in names}
+    if not present:
+        hint = "; it has sources: rebuild with `fmpy compile`" if any(
+            n.startswith("sources/") for n in names) else ""
+        return [f"no binary for this platform ({platform}){hint}"]
+    problems = []
+    with zipfile.ZipFile(path) as zf:
+        for member, kinds in present.items():
+            try:
+                data = zf.read(member)
+            except (zipfile.BadZipFile, EOFError) as exc:  # a bad CRC, a cut archive
+                problems.append(f"{member}: damaged in the archive: {exc}")
+                continue
+            problem = library_problem(io.BytesIO(data), len(data),
+                                      required_functions(md.fmiVersion, kinds))
+            if problem:
+                problems.append(f"{member}: {problem}")
+    return problems
 
 
 def check_fmu(path):
@@ -63,12 +106,13 @@ def check_fmu(path):
     ------
     FmuError
         If the file is not a zip archive, has no or an unreadable ``modelDescription.xml``,
-        or has no binary for the running platform.
+        is of an FMI version other than 2.0 and 3.0, or has no binary for the running
+        platform that can be loaded safely (see :func:`hrisim.fmus.elf.library_problem`).
     """
     md, names = _read(path)
-    problem = _platform_problem(md, names)
-    if problem:
-        raise FmuError(f"{path}: {problem}")
+    problems = _binary_problems(path, md, names)
+    if problems:
+        raise FmuError(f"{path}: {'; '.join(problems)}")
     return md
 
 
@@ -144,18 +188,18 @@ def describe_fmu(path) -> str:
         A multi-line report: FMI version, interfaces and capabilities, platforms, sources,
         states, variables grouped into vectors by name (``q[1..3]`` -> ``q (3)``) with
         causality, variability, initial, start and unit, direct feedthrough, and the
-        problems found by ``fmpy.validation.validate_fmu`` and the platform check.
+        problems found by ``fmpy.validation.validate_fmu`` and by the check of the binaries
+        for the running platform (present, complete, for this machine, exporting the FMI
+        functions).
 
     Raises
     ------
     FmuError
-        If the file is not a zip archive or has no readable ``modelDescription.xml``.
+        If the file is not a zip archive, has no readable ``modelDescription.xml`` or is of
+        an FMI version other than 2.0 and 3.0.
     """
     md, names = _read(path)
-    problems = list(validate_fmu(str(path)))
-    platform_problem = _platform_problem(md, names)
-    if platform_problem:
-        problems.append(platform_problem)
+    problems = list(validate_fmu(str(path))) + _binary_problems(path, md, names)
     lines = [f"FMU {pathlib.Path(path).name}: {md.modelName} (FMI {md.fmiVersion})"]
     if md.description:
         lines.append(f"  {md.description}")
