@@ -109,7 +109,7 @@ def test_broken_library_is_a_problem_before_anything_loads(kind, plant_fmu, tmp_
     assert result.exit_code == 1, result.output
     assert f"problems: 1\n  - {message}\n" in result.output
     with pytest.raises(DiagramError) as info:
-        load(diagram(tmp_path, fmu))
+        load(diagram(tmp_path, fmu), trust=True)
     assert f"plant.yaml:4: robot.path: {fmu}: {message}" in str(info.value)
     assert not list(tmp_dirs.iterdir())
 
@@ -120,7 +120,8 @@ def test_truncated_library_ends_the_run_with_an_error_not_sigbus(plant_fmu, tmp_
     diagram(tmp_path, fmu)
     (tmp_path / "tmp").mkdir()
     done = subprocess.run([sys.executable, "-m", "hrisim.cli", "run", "plant.yaml", "--out",
-                           "out"], cwd=tmp_path, env={**cli_env(), "TMPDIR": str(tmp_path / "tmp")},
+                           "out", "--trust"], cwd=tmp_path,
+                          env={**cli_env(), "TMPDIR": str(tmp_path / "tmp")},
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr
     assert "plant.yaml:4: robot.path:" in done.stderr and "truncated" in done.stderr
@@ -140,7 +141,7 @@ def test_unsupported_fmi_version_is_named(version, message, plant_fmu, tmp_path,
     result = CliRunner().invoke(fmu_cli, ["check", str(fmu)])
     assert result.exit_code == 2 and message in result.output
     with pytest.raises(DiagramError) as info:
-        load(diagram(tmp_path, fmu))
+        load(diagram(tmp_path, fmu), trust=True)
     assert f"plant.yaml:4: robot.path: {fmu}" in str(info.value) and message in str(info.value)
     assert "NoneType" not in str(info.value)
     assert not list(tmp_dirs.iterdir())
