@@ -7,6 +7,7 @@ leave no marker, and exit 3; a trusted one imports it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import pickle
@@ -257,3 +258,52 @@ def test_the_decision_travels_as_a_small_value(tmp_path):
     assert not decision.allows(Path(str(tmp_path) + "x") / "b.yaml")
     assert decide(True).everything and not decide(False).everything
     assert os.environ.get("HRISIM_TRUST") is None and not decide().everything
+
+
+# -- the FMU cache: loaded without trust only when it is what hrisim exported --------------------
+@pytest.fixture
+def plant_spec():
+    from hrisim.blocks.robot.params import load_robot
+    from hrisim.fmus.plant import plant_fmu_spec
+
+    return plant_fmu_spec(load_robot("planar3"), 0.25, 0.0, 0.0)
+
+
+def test_a_tampered_cached_fmu_is_rebuilt(plant_spec, tmp_path):
+    from hrisim.fmus import cache
+
+    first = cache.cached_fmu(plant_spec, tmp_path)
+    exported = first.read_bytes()
+    assert cache.is_verified(first)
+    assert cache.digest_path(first).read_text().strip() == hashlib.sha256(exported).hexdigest()
+    tampered = exported[:-1] + bytes([exported[-1] ^ 1])  # one bit changed
+    first.write_bytes(tampered)
+    assert not cache.is_verified(first)
+    again = cache.cached_fmu(plant_spec, tmp_path)
+    assert again == first and cache.is_verified(again) and again.read_bytes() != tampered
+    cache.digest_path(first).unlink()  # no record of the export: not loaded either
+    assert not cache.is_verified(first)
+
+
+def test_a_cache_others_can_write_is_not_used(plant_spec, tmp_path):
+    from hrisim.fmus import cache
+
+    shared = tmp_path / "shared"
+    built = cache.cached_fmu(plant_spec, shared)
+    shared.chmod(0o770)
+    with pytest.warns(UserWarning, match="the FMU cache is not used: .* can be written by "
+                                         "others"):
+        elsewhere = cache.cached_fmu(plant_spec, shared)
+    assert elsewhere.parent != shared and elsewhere.name == built.name
+    assert oct(elsewhere.parent.stat().st_mode & 0o777) == "0o700"
+    assert cache.is_verified(elsewhere)
+    shared.chmod(0o700)
+    built.chmod(0o666)  # a file others can rewrite is not trusted either
+    assert not cache.is_verified(built)
+
+
+def test_the_plant_fmu_needs_no_trust_from_a_private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("HRISIM_CACHE", str(tmp_path / "cache"))
+    d = hrisim.load(REPO / "diagrams" / "joint_pd.yaml", "tuned",
+                    set={"robot.implementation": "fmu"}, trust=False)
+    assert d.blocks["robot"].fmu_path.parent == tmp_path / "cache" / "fmus"
