@@ -328,7 +328,7 @@ def test_cache_is_deterministic(tmp_path, monkeypatch):
     assert again == first and again.stat().st_mtime_ns == stamp
     assert first.name.startswith("planar3_plant-")
     assert cache.cache_path(plant_fmu_spec(ROBOT, 0.6, Q0, 0.0), tmp_path) != first
-    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name, f"{first.name}.sha256"]
     monkeypatch.setenv("HRISIM_CACHE", str(tmp_path / "root"))
     assert cache.default_cache_dir() == tmp_path / "root" / "fmus"
     monkeypatch.delenv("HRISIM_CACHE")
