@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from .core.errors import DiagramError, SimulationError
+from .core.outputs import OutputPathError
 from .core.trust import Trust, TrustFileError, UntrustedCode, granted
 from .core.units import UnitError, parse
 
@@ -112,7 +113,10 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
                 indent=2))
         _fail(exc, EXIT_FAILED)
     result.wall_time = time.perf_counter() - start
-    result.write(out, plots=not no_plots)
+    try:
+        result.write(out, plots=not no_plots)
+    except OutputPathError as exc:  # nothing was written
+        _fail(Exception(f"{diagram}: plots: {exc}"), EXIT_INVALID)
     click.echo(f"{diagram}{' --variant ' + variant if variant else ''}: "
                f"{len(result.time)} samples to t = {result.time[-1]:g} s with "
                f"{result.method} in {result.wall_time:.2f} s -> {out}")

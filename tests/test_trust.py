@@ -307,3 +307,30 @@ def test_the_plant_fmu_needs_no_trust_from_a_private_cache(tmp_path, monkeypatch
     d = hrisim.load(REPO / "diagrams" / "joint_pd.yaml", "tuned",
                     set={"robot.implementation": "fmu"}, trust=False)
     assert d.blocks["robot"].fmu_path.parent == tmp_path / "cache" / "fmus"
+
+
+# -- outputs stay inside the output directory ---------------------------------------------------
+@pytest.mark.parametrize("name", ["../escaped.png", "ABSOLUTE/escaped.png", "a/../../escaped.png"])
+def test_a_plot_file_outside_the_output_directory_is_refused(tmp_path, name):
+    work = tmp_path / "work"
+    work.mkdir()
+    name = name.replace("ABSOLUTE", str(tmp_path))
+    path = work / "plot.yaml"
+    path.write_text("solver: {t_end: 0.01}\nblocks:\n  c: {type: Constant, value: 1.0}\n"
+                    f"plots:\n  - {{title: c, signals: [c.y], file: '{name}'}}\n")
+    result = hrisim_cli("run", path, "--out", work / "out")
+    assert result.exit_code == 2, result.output
+    assert name in result.stderr and "output directory" in result.stderr
+    assert not (tmp_path / "escaped.png").exists() and not (work / "escaped.png").exists()
+    assert not (work / "out").exists()
+
+
+def test_output_path_stays_inside(tmp_path):
+    from hrisim.core.outputs import OutputPathError, output_path
+
+    assert output_path(tmp_path, "figs/a.png") == tmp_path / "figs" / "a.png"
+    assert (tmp_path / "figs").is_dir()
+    (tmp_path / "link").symlink_to(tmp_path.parent)
+    for name in ("link/x.png", "/etc/x.png", "../x.png", "~/x.png", ""):
+        with pytest.raises(OutputPathError):
+            output_path(tmp_path, name)

@@ -8,6 +8,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from hrisim.core.outputs import output_path
+
 __all__ = ["Context", "Section", "fmt", "matrix_text", "state_indices"]
 
 
@@ -113,7 +115,7 @@ class Context:
 
         self.out.mkdir(parents=True, exist_ok=True)
         fig.tight_layout()
-        fig.savefig(self.out / name)
+        fig.savefig(output_path(self.out, name))
         pyplot.close(fig)
         section.figure(name, caption)
 

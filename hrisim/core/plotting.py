@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DiagramError, Problem
+from .outputs import output_path
 from .yamlio import line_of
 
 PLOT_KEYS = {"title", "signals", "file", "ylabel", "scale", "hlines"}
@@ -68,7 +69,7 @@ def draw_plots(result, out_dir: Path) -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
         fig.tight_layout()
-        path = out_dir / plot_file(spec, i)
+        path = output_path(out_dir, plot_file(spec, i))
         fig.savefig(path)
         plt.close(fig)
         written.append(path)
