@@ -129,14 +129,25 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
 def check(diagram, variant, sets):
     """Validate DIAGRAM; print its connections, execution order and sample rates."""
     from .core.describe import describe_diagram
+    from .core.reads import recording
 
+    folder = Path(diagram).resolve().parent
     try:
-        d = _load(diagram, variant, sets)
+        with recording(folder) as outside:
+            d = _load(diagram, variant, sets)
     except UntrustedCode as exc:
         click.echo(f"{diagram}: everything but its code is valid; {exc}\n--trust would also "
                    "import these modules or load these FMUs and check the blocks that use them")
+        click.echo(_outside_text(folder, outside))
         sys.exit(EXIT_UNTRUSTED)
     click.echo(describe_diagram(d))
+    click.echo(_outside_text(folder, outside))
+
+
+def _outside_text(folder: Path, files: list[Path]) -> str:
+    if not files:
+        return f"files read outside {folder}: none"
+    return "\n  ".join([f"files read outside {folder}:", *map(str, files)])
 
 
 @main.command()

@@ -334,3 +334,25 @@ def test_output_path_stays_inside(tmp_path):
     for name in ("link/x.png", "/etc/x.png", "../x.png", "~/x.png", ""):
         with pytest.raises(OutputPathError):
             output_path(tmp_path, name)
+
+
+# -- check names the files a diagram reads outside its folder -----------------------------------
+def test_check_lists_the_files_read_outside_the_diagrams_folder(tmp_path):
+    robot = tmp_path / "robots" / "arm.yaml"
+    robot.parent.mkdir()
+    robot.write_text((REPO / "diagrams" / "robots" / "planar3.yaml").read_text())
+    (tmp_path / "gains.yaml").write_text("robot: {friction: 0.1}\n")
+    folder = tmp_path / "project"
+    (folder / "robots").mkdir(parents=True)
+    (folder / "robots" / "inside.yaml").write_text(robot.read_text())
+    path = folder / "arm.yaml"
+    path.write_text(f"parameters: [../gains.yaml]\nblocks:\n"
+                    f"  robot: {{type: PlanarArm, model: {robot}}}\n"
+                    "  gravity: {type: GravityCompensation, model: robots/inside.yaml}\n"
+                    "connections:\n  - robot.q -> gravity.q\n  - gravity.tau -> robot.tau\n")
+    result = hrisim_cli("check", path)
+    assert result.exit_code == 0, result.output
+    listed = result.output.split(f"files read outside {folder}:\n")[1].split()
+    assert listed == [str(tmp_path / "gains.yaml"), str(robot)]
+    shipped = hrisim_cli("check", REPO / "diagrams" / "joint_pd.yaml")
+    assert f"files read outside {REPO / 'diagrams'}: none" in shipped.output
