@@ -356,3 +356,13 @@ def test_check_lists_the_files_read_outside_the_diagrams_folder(tmp_path):
     assert listed == [str(tmp_path / "gains.yaml"), str(robot)]
     shipped = hrisim_cli("check", REPO / "diagrams" / "joint_pd.yaml")
     assert f"files read outside {REPO / 'diagrams'}: none" in shipped.output
+
+
+def test_the_unit_cache_is_not_read_from_a_folder_others_can_write(tmp_path, monkeypatch):
+    from hrisim.core.units import registry
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    (tmp_path / "pint").mkdir(mode=0o700)
+    assert registry.__wrapped__()._diskcache is not None
+    (tmp_path / "pint").chmod(0o777)  # pint's cache holds pickles: code, for whoever wrote it
+    assert registry.__wrapped__()._diskcache is None

@@ -24,10 +24,16 @@ class UnitError(ValueError):
 
 @functools.lru_cache(maxsize=1)
 def registry():
-    """The shared pint registry (built on first use, cached on disk by pint)."""
+    """The shared pint registry (built on first use, cached on disk by pint: its cache holds
+    pickles, so it is used only when no one else can write its folder)."""
     import pint
+    import platformdirs
 
-    return pint.UnitRegistry(cache_folder=":auto:")
+    from .trust import why_not_private
+
+    folder = platformdirs.user_cache_path("pint", appauthor=False)
+    private = not folder.exists() or why_not_private(folder) is None
+    return pint.UnitRegistry(cache_folder=folder if private else None)
 
 
 def _number(text: str) -> float:
