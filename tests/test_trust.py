@@ -366,3 +366,15 @@ def test_the_unit_cache_is_not_read_from_a_folder_others_can_write(tmp_path, mon
     assert registry.__wrapped__()._diskcache is not None
     (tmp_path / "pint").chmod(0o777)  # pint's cache holds pickles: code, for whoever wrote it
     assert registry.__wrapped__()._diskcache is None
+
+
+def test_a_diagram_loaded_again_from_a_trusted_one_keeps_the_trust():
+    from hrisim.core.linearize import linearize
+    from hrisim.core.linearize.model import LinearizationError
+
+    d = hrisim.load(REPO / "tests" / "diagrams" / "user_blocks.yaml", trust=True)
+    assert d.trust.everything
+    # linearising at other parameters loads the diagram again: trusted, it gets as far as
+    # the callback, which has no equations
+    with pytest.raises(LinearizationError, match="cb is evaluated in Python"):
+        linearize(d, at={"affine.a": 5.0})

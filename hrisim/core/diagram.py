@@ -22,7 +22,7 @@ from .plotting import check_plots
 from .settings import SolverSettings
 from .simulate import Event, Run
 from .system import System
-from .trust import Trust, UntrustedCode
+from .trust import Trust, UntrustedCode, decide
 from .units import UnitError, parse
 from .wiring import parse_signal
 from .yamlio import line_of
@@ -53,7 +53,8 @@ class Diagram:
         self.path = Path(path)
         self.variant = variant
         self.overrides = dict(overrides or {})
-        loaded = read_diagram(self.path, variant, self.overrides, trust)
+        self.trust = decide(trust)  # kept: a diagram loaded again from this one inherits it
+        loaded = read_diagram(self.path, variant, self.overrides, self.trust)
         graph, problems = check(loaded)
         self.loaded, self.graph = loaded, graph
         self.blocks = loaded.blocks

@@ -119,7 +119,8 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
         diagram = load(Path(diagram))
     how, t, x, z = "initial", 0.0, None, None
     if isinstance(at, dict) and at:
-        diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at})
+        diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at},
+                       trust=diagram.trust)
         how = "at"
     elif isinstance(at, (int, float)) and not isinstance(at, bool):
         how, t = "time", float(at)
