@@ -69,11 +69,15 @@ def design_damping(kp, zeta, q_design, model, as_json):
               "(repeatable; default: the diagram's initial state)")
 @click.option("--equilibrium", is_flag=True,
               help="search the equilibrium from the operating point before linearising")
+@click.option("--at-time", "at_time", type=float, metavar="T",
+              help="linearise at the state at time T (s) of the diagram's trajectory")
+@click.option("--loop", metavar="BLOCK.PORT",
+              help="open the loop at this signal for margins (default: the plant's tau)")
 @click.option("--no-simulation", is_flag=True,
               help="skip the simulations the report compares with")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="directory for report.md, report.html, figures and analysis.json")
-def analyze(diagram, variant, at, equilibrium, no_simulation, out_dir):
+def analyze(diagram, variant, at, equilibrium, at_time, loop, no_simulation, out_dir):
     """Linear analysis of DIAGRAM: poles, modes, impedance damping, observer bandwidth."""
     from hrisim.core.errors import DiagramError, SimulationError
 
@@ -82,7 +86,7 @@ def analyze(diagram, variant, at, equilibrium, no_simulation, out_dir):
     try:
         overrides = dict(parse_at(text) for text in at)
         result = run_analysis(diagram, out_dir, variant, overrides, equilibrium,
-                              not no_simulation)
+                              not no_simulation, at_time, loop)
     except DiagramError as exc:
         _fail(str(exc), 2)
     except (SimulationError, ValueError) as exc:

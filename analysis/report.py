@@ -178,7 +178,8 @@ def render_html(title: str, intro: list[str], sections: list[Section]) -> str:
 
 # -- analyze -------------------------------------------------------------------------------------
 def analyze(diagram, out_dir, variant: str | None = None, at: dict | None = None,
-            equilibrium: bool = False, simulate: bool = True) -> dict:
+            equilibrium: bool = False, simulate: bool = True, at_time: float | None = None,
+            loop: str | None = None) -> dict:
     """Analyse ``diagram`` and write the report into ``out_dir``.
 
     Parameters
@@ -192,6 +193,8 @@ def analyze(diagram, out_dir, variant: str | None = None, at: dict | None = None
         linearises at the operating point as it is (the Cartesian impedance)
     simulate : also run the simulations the report compares with (step responses,
         noise of the observer)
+    at_time : linearise the whole diagram at its state at this time (s)
+    loop : ``block.port`` where the loop is opened (default: the plant's torque input)
 
     Returns
     -------
@@ -204,12 +207,13 @@ def analyze(diagram, out_dir, variant: str | None = None, at: dict | None = None
     path = Path(diagram)
     started = time.perf_counter()
     with atomic_directory(out_dir) as tmp:
-        ctx = Context(path, variant, dict(at or {}), equilibrium, tmp, simulate)
+        ctx = Context(path, variant, dict(at or {}), equilibrium, tmp, simulate,
+                      at_time=at_time, loop=loop)
         present = {block.type_name for name, block in ctx.diagram.blocks.items()
                    if name not in ctx.diagram.disabled}
         sections = []
         for type_name, build in BUILDERS.items():
-            if type_name in present:
+            if not type_name or type_name in present:
                 sec = build(ctx)
                 if sec is not None:
                     sections.append(sec)
@@ -217,17 +221,22 @@ def analyze(diagram, out_dir, variant: str | None = None, at: dict | None = None
         intro = [ctx.diagram.description or "",
                  f"Diagram `{path}`" + (f", variant `{variant}`" if variant else "")
                  + (", operating point " + ", ".join(f"`{k}={v}`" for k, v in ctx.at.items())
-                    if ctx.at else ", operating point: the diagram's initial state") + "."]
+                    if ctx.at else ", parameters as in the diagram") + "."]
         if not sections:
             intro.append("The diagram has no JointPD, CartesianImpedance or MomentumObserver "
                          "block: there is nothing to analyse.")
         result = {
             "diagram": str(path), "variant": variant, "at": {k: str(v) for k, v in
                                                              ctx.at.items()},
-            "equilibrium_search": equilibrium, "simulated": simulate,
+            "equilibrium_search": equilibrium, "simulated": simulate, "at_time": at_time,
             "sections": {s.key: {"title": s.title, "numbers": s.numbers, "notes": s.notes}
                          for s in sections},
         }
+        linear = result["sections"].get("linearization", {}).get("numbers", {})
+        result["linearization"] = {k: linear[k] for k in ("dt", "poles", "stable",
+                                                          "operating_point") if k in linear}
+        result["margins"] = {linear["margins"]["loop"]: linear["margins"]} \
+            if "margins" in linear else {}
         result["wall_time_s"] = round(time.perf_counter() - started, 3)
         result = to_json(result)
         (tmp / "analysis.json").write_text(json.dumps(result, indent=2))

@@ -81,7 +81,13 @@ def test_analyze_writes_report_figures_and_numbers(zeta3):
     assert "<img src='joint_step.png'" in html and "control.damp" in html
     md = (out / "report.md").read_text()
     assert "cannot show an overdamped zeta" in md
-    assert list(data["sections"]) == ["joint"]
+    assert list(data["sections"]) == ["linearization", "joint"]
+    lin = data["linearization"]
+    assert lin["dt"] == 0 and lin["operating_point"]["how"] == "initial"
+    assert set(lin["poles"][0]) == {"re", "im", "omega", "zeta"}
+    assert list(data["margins"]) == ["robot.tau"]
+    assert set(data["margins"]["robot.tau"]["channels"]["robot/tau[0]"]) >= {
+        "gain_margin_db", "phase_margin_deg", "gain_crossover_rad_s", "phase_crossover_rad_s"}
 
 
 def test_analyze_zeta3_modes_at_three_and_closed_form(zeta3):

@@ -10,6 +10,12 @@ from .common import Context, Section
 __all__ = ["BUILDERS", "Context", "Section"]
 
 
+def _linear(ctx):
+    from .linear import linear_section
+
+    return linear_section(ctx)
+
+
 def _joint(ctx):
     from .joint import joint_section
 
@@ -28,5 +34,6 @@ def _observer(ctx):
     return observer_section(ctx)
 
 
-BUILDERS = {"JointPD": _joint, "CartesianImpedance": _impedance, "MomentumObserver": _observer}
-"""Block type -> section builder, in the order the sections appear."""
+BUILDERS = {"": _linear, "JointPD": _joint, "CartesianImpedance": _impedance,
+            "MomentumObserver": _observer}
+"""Block type -> section builder, in the order the sections appear ("": every diagram)."""

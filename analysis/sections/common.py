@@ -79,6 +79,8 @@ class Context:
     out: Path
     simulate: bool = True
     diagram: object = None
+    at_time: float | None = None  # --at-time: linearise at the state at this time
+    loop: str | None = None  # --loop: where the loop is opened
 
     def __post_init__(self):
         self.path = Path(self.path)
@@ -118,11 +120,20 @@ class Context:
         section.figure(name, caption)
 
     def linearize(self, diagram, inputs, outputs, equilibrium=False):
-        """``hrisim.core.linearize.linearize``: (model, operating point, notes on the point)."""
+        """``hrisim.core.linearize.linearize``: (model, operating point, notes on the point).
+
+        The closed forms of the sections are continuous: a sampled diagram is linearised here
+        with its holds taken as wires (its continuous design), and the notes say so."""
         from hrisim.core.linearize import linearize
 
-        lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
-        return lin.ss, lin.point, list(lin.point.notes)
+        sampled = bool(diagram.system.z.size)
+        lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
+                        holds="continuous" if sampled else "sampled")
+        notes = list(lin.point.notes)
+        if sampled:
+            notes.append("the diagram's zero-order holds are taken as wires here: this is the "
+                         "continuous design; the sampled loop is in 'The linearised diagram'")
+        return lin.ss, lin.point, notes
 
     def linearize_at_rest(self, diagram, inputs, outputs):
         """Linearise at the initial state; if that is not an equilibrium, at the equilibrium

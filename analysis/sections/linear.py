@@ -1,0 +1,199 @@
+"""The linearised diagram: its operating point, poles, loop margins and bandwidth.
+
+The whole diagram is linearised at the point the command line asks for (initial state,
+``--at``, ``--equilibrium``, ``--at-time``); a sampled diagram gives the discrete model of its
+period map. A loop is opened at ``--loop`` (by default the plant's torque input when the
+diagram has a joint PD or impedance controller). For a sampled diagram whose only discrete
+blocks are holds, the same analysis with the holds taken as wires gives the continuous
+design, and the difference is what the sample period and the hold cost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..loops import bandwidths, bode_figure, channel_loop, loop_report
+from .common import Context, Section, fmt, matrix_text, plt
+
+REFERENCES = {"JointPD": ("q_des", "q"), "CartesianImpedance": ("x_des", "x")}
+"""Controller type -> (its reference input, the plant output it steers), for bandwidth."""
+
+
+def _pole_cells(row: dict, dt: float) -> list[str]:
+    def cplx(re, im):
+        return fmt(re) if abs(im) < 1e-12 * max(1.0, abs(re)) else \
+            f"{fmt(re)} {'+' if im > 0 else '-'} {fmt(abs(im))}j"
+
+    if dt:
+        s = "deadbeat (z = 0)" if row["z_abs"] <= 1e-12 else cplx(row["s_re"], row["s_im"])
+        dead = row["z_abs"] <= 1e-12
+        return [cplx(row["re"], row["im"]), fmt(row["z_abs"], 6), s,
+                "-" if dead else fmt(row["omega"]), "-" if dead else fmt(row["zeta"])]
+    return [cplx(row["re"], row["im"]), fmt(row["omega"]), fmt(row["zeta"])]
+
+
+def _point_text(lin) -> list[str]:
+    op = lin.point
+    how = {"initial": "the diagram's initial state", "at": "the initial state with the --at "
+           "values", "equilibrium": "an equilibrium found by Newton's method",
+           "time": f"the state at t = {fmt(op.t)} s on the trajectory (integrated by cvodes "
+           "with the noise at its mean)"}[op.how]
+    rate = "|v_k+1 - v_k| / T over one period" if lin.dt else "|xdot|"
+    verdict = "an equilibrium" if op.is_equilibrium else \
+        "NOT an equilibrium: the model holds to first order along the trajectory through " \
+        "this point only"
+    lines = [f"Operating point: {how}; {rate} = {fmt(op.xdot_norm, 3)} there ({verdict})."]
+    if op.newton:
+        n = op.newton
+        lines.append(f"Newton from the {n['start']} point: "
+                     f"{'converged' if n['converged'] else 'did NOT converge'} in "
+                     f"{n['iterations']} iterations, |residual| = {fmt(n['residual'], 3)}.")
+    if op.frozen_inputs:
+        lines.append("Time-varying inputs frozen at t = " + fmt(op.t) + " s: " + "; ".join(
+            f"`{k}` = {matrix_text(v)}" for k, v in op.frozen_inputs.items()) + ".")
+    if lin.tables:
+        lines.append(f"Noise sources ({', '.join(lin.tables)}) enter at their mean; they "
+                     "are not sample rates of the model.")
+    lines += list(op.notes)
+    return lines
+
+
+def _loop_and_bandwidth(ctx: Context) -> tuple[str | None, list, list]:
+    """The loop to open, and the reference inputs and outputs for the bandwidth."""
+    inputs, outputs = [], []
+    robot = ctx.blocks_of("PlanarArm")
+    for type_name, (ref, out) in REFERENCES.items():
+        for name in ctx.blocks_of(type_name):
+            if robot and not ctx.driven(name, ref):
+                inputs.append(f"{name}.{ref}")
+                outputs.append(f"{robot[0]}.{out}")
+    loop = ctx.loop or (f"{robot[0]}.tau" if robot and inputs else None)
+    return loop, inputs[:1], outputs[:1]
+
+
+def linearize_here(ctx: Context, holds: str = "sampled"):
+    from hrisim.core.linearize import linearize
+
+    loop, inputs, outputs = _loop_and_bandwidth(ctx)
+    at = ctx.at_time if ctx.at_time is not None else None
+    return linearize(ctx.diagram, inputs, outputs, at=at, equilibrium=ctx.equilibrium,
+                     loop=loop, holds=holds)
+
+
+def _margin_cell(value) -> str:
+    """A margin or crossover; 'none' where there is no crossing."""
+    return "none" if value is None or not np.isfinite(value) else fmt(value)
+
+
+def _margin_rows(report: dict) -> list[list[str]]:
+    return [[label.replace("/", "."), _margin_cell(m["gain_margin_db"]),
+             _margin_cell(m["phase_margin_deg"]), _margin_cell(m["gain_crossover_rad_s"]),
+             _margin_cell(m["phase_crossover_rad_s"]), fmt(m["sensitivity_peak"])]
+            for label, m in report["channels"].items()]
+
+
+MARGIN_HEADER = ["channel", "gain margin (dB)", "phase margin (deg)", "gain crossover (rad/s)",
+                 "phase crossover (rad/s)", "max |S_i|"]
+
+
+def linear_section(ctx: Context) -> Section | None:
+    if not ctx.diagram.system.x.size:
+        return None
+    lin = linearize_here(ctx)
+    sec = Section("linearization", "The linearised diagram")
+    for line in _point_text(lin):
+        sec.text(line)
+    dt = lin.dt
+    if dt:
+        rates = ", ".join(f"`{n}` every {fmt(p * 1e3)} ms" for n, (p, o) in lin.rates.items())
+        sec.text(f"Sampled blocks: {rates}. The model is the Jacobian of the map over one "
+                 f"period T = {fmt(dt * 1e3)} ms from just before an instant to just before "
+                 "the next (every discrete block updates from the values just before the "
+                 "instant and holds its output, the continuous part integrates by RK4); "
+                 "poles as z and as s = ln(z) / T.")
+        if lin.zoh_check is not None:
+            sec.text("At this rest point it equals the zero-order-hold discretisation of the "
+                     f"continuous part composed with the updates to {fmt(lin.zoh_check, 2)} "
+                     "(max. abs. difference).")
+    poles = lin.poles()
+    header = ["z", "|z|", "s = ln(z)/T", "omega (rad/s)", "zeta"] if dt else \
+        ["s", "omega (rad/s)", "zeta"]
+    sec.table(header, [_pole_cells(p, dt) for p in poles],
+              f"Poles of the linearised diagram ({len(poles)} states: "
+              f"{', '.join(s.replace('/', '.') for s in lin.ss.state_labels)}).")
+    boundary = [p for p in poles if (abs(p.get("z_abs", 0.0) - 1.0) < 1e-9 if dt
+                                     else abs(p["re"]) < 1e-9 * max(1.0, p["omega"]))]
+    sec.text(("Asymptotically stable." if lin.stable else "NOT asymptotically stable")
+             + (f" {len(boundary)} pole(s) on the stability boundary (for a redundant arm "
+                "under Cartesian control: the free self-motion)." if boundary else ""))
+    if lin.dropped_states:
+        sec.note(f"States left out of the model (frozen or disabled blocks): "
+                 f"{', '.join(lin.dropped_states)}.")
+    sec.numbers.update({"dt": dt, "poles": poles, "stable": lin.stable, "operating_point": {
+        "how": lin.point.how, "xdot_norm": lin.point.xdot_norm, "t": lin.point.t,
+        "is_equilibrium": lin.point.is_equilibrium, "newton": lin.point.newton,
+        "frozen_inputs": lin.point.frozen_inputs, "notes": lin.point.notes},
+        "rates": {n: {"period_s": p, "offset_s": o} for n, (p, o) in lin.rates.items()},
+        "noise_at_mean": lin.tables, "zoh_check": lin.zoh_check,
+        "bandwidth_rad_s": dict(zip([s.replace("/", ".") for s in lin.ss.output_labels],
+                                    bandwidths(lin.ss)))})
+    if lin.ss.ninputs:
+        bw = sec.numbers["bandwidth_rad_s"]
+        sec.text(f"Closed-loop bandwidth (-3 dB) from `{lin.ss.input_labels[0].split('[')[0]}` "
+                 "to each output channel, the other references held: "
+                 + ", ".join(f"{k} {fmt(v)} rad/s" for k, v in bw.items()) + ".")
+    if lin.loop is not None:
+        _loop_part(ctx, sec, lin)
+    return sec
+
+
+def _loop_part(ctx: Context, sec: Section, lin) -> None:
+    labels = list(lin.loop.output_labels)
+    report = loop_report(lin.loop, labels)
+    sec.subtitle(f"The loop opened at {lin.loop_name}")
+    sec.text(f"L = -G, with G the transfer from `{lin.loop_name}` back to itself with the loop "
+             "cut (from the closed loop T: G = T (I + T)^-1); S = (I + L)^-1 = I + T. Each "
+             "channel is opened in turn, the others closed (loop at a time).")
+    sec.table(MARGIN_HEADER, _margin_rows(report),
+              "Loop-at-a-time margins (control.stability_margins; 'none': no crossing"
+              + (" below the Nyquist frequency)." if lin.dt else ")."))
+    sec.text(f"Peak of sigma_max(S) over frequency: {fmt(report['sigma_max_S_peak'])} at "
+             f"{fmt(report['sigma_max_S_peak_rad_s'])} rad/s.")
+    margins = {"loop": lin.loop_name, "channels": report["channels"],
+               "sigma_max_S_peak": report["sigma_max_S_peak"],
+               "sigma_max_S_peak_rad_s": report["sigma_max_S_peak_rad_s"]}
+    loops = {label.replace("/", "."): channel_loop(lin.loop, i) for i, label in
+             enumerate(labels)}
+    ctx.save_figure(sec, bode_figure(plt(), loops, lin.dt), "loop_bode.png",
+                    f"Bode plot of each channel's loop transfer at {lin.loop_name}.")
+    if lin.dt:
+        margins["continuous"] = _continuous_design(ctx, sec, report)
+    sec.numbers["margins"] = margins
+
+
+def _continuous_design(ctx: Context, sec: Section, sampled: dict) -> dict | None:
+    from hrisim.core.linearize import LinearizationError
+
+    try:
+        cont = linearize_here(ctx, holds="continuous")
+    except LinearizationError as exc:
+        sec.note(f"No continuous design to compare with: {exc}")
+        return None
+    report = loop_report(cont.loop, list(cont.loop.output_labels))
+    rows = []
+    for (label, m), c in zip(sampled["channels"].items(), report["channels"].values()):
+        rows.append([label.replace("/", "."), fmt(c["phase_margin_deg"]),
+                     fmt(m["phase_margin_deg"]),
+                     fmt(c["phase_margin_deg"] - m["phase_margin_deg"]),
+                     _margin_cell(c["gain_margin_db"]), _margin_cell(m["gain_margin_db"]),
+                     fmt(c["sensitivity_peak"]), fmt(m["sensitivity_peak"])])
+    sec.table(["channel", "PM continuous (deg)", "PM sampled (deg)", "PM cost (deg)",
+               "GM continuous (dB)", "GM sampled (dB)", "max |S_i| cont.", "max |S_i| sampled"],
+              rows, "What the sample period and the hold cost: the same loop with the holds "
+              "taken as wires (continuous design) against the sampled loop.")
+    s_poles = cont.poles()
+    sec.text("Poles of the continuous design: " + ", ".join(
+        _pole_cells(p, 0.0)[0] for p in s_poles) + ".")
+    return {"channels": report["channels"], "sigma_max_S_peak": report["sigma_max_S_peak"],
+            "poles": s_poles, "operating_point_how": cont.point.how,
+            "bandwidth_rad_s": bandwidths(cont.ss)}
