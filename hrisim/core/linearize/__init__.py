@@ -124,6 +124,9 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     elif isinstance(at, (int, float)) and not isinstance(at, bool):
         how, t = "time", float(at)
         x, z = trajectory_point(diagram, t)
+    if outputs and not inputs:
+        raise LinearizationError("outputs need at least one input port: python-control has "
+                                 "no model with outputs and no inputs")
     model = EquationModel(diagram, inputs, outputs, loop, t, x, z)
     if holds == "continuous":
         _hold_as_wire(model)
@@ -265,6 +268,10 @@ def _assemble(model: EquationModel, A, Bw, C, Dw, loop, dt: float, rest: float):
     import control
 
     S_in = model.input_matrix()
+    n, nw = np.asarray(A).shape[0], S_in.shape[0]
+    Bw = np.asarray(Bw).reshape(n, nw)
+    C = np.asarray(C).reshape(-1, n)
+    Dw = np.asarray(Dw).reshape(C.shape[0], nw)
     states = control_names(model.state_labels())
     ss = control.ss(A, Bw @ S_in, C, Dw @ S_in, dt, states=states,
                     inputs=control_names(model.input_labels()),
@@ -273,6 +280,8 @@ def _assemble(model: EquationModel, A, Bw, C, Dw, loop, dt: float, rest: float):
     if loop is not None:
         E = model.loop.inject
         names = control_names(model.loop.labels)
-        closed = control.ss(A, Bw @ E, loop[1], loop[2] @ E, dt, states=states,
+        m = E.shape[1]
+        closed = control.ss(A, Bw @ E, np.asarray(loop[1]).reshape(m, n),
+                            np.asarray(loop[2]).reshape(m, nw) @ E, dt, states=states,
                             inputs=[f"{n}/in" for n in names], outputs=names)
     return ss, closed, rest

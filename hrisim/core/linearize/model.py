@@ -248,14 +248,17 @@ class EquationModel:
         return x
 
     def nan_source(self, x, z, w) -> str:
-        """The first signal (in evaluation order) whose value or Jacobian is not finite."""
+        """The first signal (in evaluation order) that some input or a requested output reads
+        and whose value or Jacobian is not finite."""
         system = self.system
+        read = {(s[0], s[1]) for slots in self.diagram.graph.drivers.values() for s in slots
+                if s is not None} | set(self.out_ports)
         v = ca.vertcat(self.xs, system.symbols[2], self.ws)
         Y = self.fix(system.Y)
         probe = ca.Function("probe", [self.xs, system.symbols[2], self.ws],
                             [Y, ca.jacobian(Y, v)])
         y, J = (np.asarray(m) for m in probe(x, z, w))
-        for key in self.diagram.graph.order:
+        for key in (k for k in self.diagram.graph.order if k in read):
             sl = system.y.slots[key].slice
             if not (np.all(np.isfinite(y[sl])) and np.all(np.isfinite(J[sl]))):
                 return f"{key[0]}.{key[1]}"
