@@ -64,11 +64,14 @@ def _step_metrics(t, y, final):
 
 
 def linear_case(ctx: Context, pd: str, q_op: np.ndarray, friction_override) -> dict:
-    """Linearise at q_op (held as an equilibrium) and compare with the closed form."""
+    """Linearise at q_op (q_des = q_op, at rest) and compare with the closed form; with a
+    driven q_des, at the equilibrium of the loop with the reference frozen."""
     robot = ctx.robot
     base = ctx.diagram.blocks[robot]
     n = base.n
-    extra = {f"{pd}.q_des": q_op.tolist(), f"{robot}.qdot0": 0.0, f"{robot}.q0": q_op.tolist()}
+    extra = {f"{robot}.qdot0": 0.0, f"{robot}.q0": q_op.tolist()}
+    if not ctx.driven(pd, "q_des"):
+        extra[f"{pd}.q_des"] = q_op.tolist()
     if friction_override is not None:
         extra[f"{robot}.friction"] = friction_override
     d = ctx.load(extra)
@@ -130,12 +133,14 @@ def _write_case(sec: Section, label: str, case: dict) -> None:
     modes = case["modes"]
     sec.subtitle(f"Linearised {label} (friction f = {matrix_text(case['friction'], 3)})")
     op = case["op"]
-    sec.text(f"Operating point q = {matrix_text(np.degrees(case['q']))} deg, "
+    sec.text(f"Operating point q = {matrix_text(np.degrees(case['q']))} deg ({op.how}), "
              f"|xdot| = {fmt(op.xdot_norm, 3)} "
              f"({'an equilibrium' if op.is_equilibrium else 'NOT an equilibrium'}). "
-             f"The linearised A equals the closed form [[0, I], [-M^-1 K, -M^-1 D]] with "
-             f"K = K_p + G - G_c and D = K_d + F to {fmt(case['A_error'], 2)} (max. abs. "
-             f"difference; B = [0; M^-1] to {fmt(case['B_error'], 2)}).")
+             f"Linearised A minus the closed form [[0, I], [-M^-1 K, -M^-1 D]] with "
+             f"K = K_p + G - G_c and D = K_d + F: {fmt(case['A_error'], 2)} (max. abs.; "
+             f"B minus [0; M^-1]: {fmt(case['B_error'], 2)})"
+             + (": they agree." if max(case["A_error"], case["B_error"]) < 1e-6 else
+                ": they do NOT agree (the closed form holds at an equilibrium at rest)."))
     if case["other_states"]:
         sec.note(f"{label}: the diagram has states besides the arm's "
                  f"({', '.join(case['other_states'])}); the closed form is compared on the "
@@ -312,9 +317,16 @@ def joint_section(ctx: Context) -> Section | None:
         if np.max(np.abs(q_design - q_op)) > 1e-9:
             sec.note("The operating point differs from q_design, so the modal damping ratios "
                      "there differ from the design's zeta.")
-    sec.text(f"Linearised from {robot}.tau_ext to {robot}.q at q* = "
-             f"{matrix_text(np.degrees(q_op))} deg held as an equilibrium "
-             f"({pd}.q_des = q*, qdot = 0).")
+    if ctx.driven(pd, "q_des"):
+        sec.text(f"Linearised from {robot}.tau_ext to {robot}.q. {pd}.q_des is driven by "
+                 "another block: its source is frozen at its value at t = 0 (a trajectory's "
+                 "clock leaves the model) and the loop is linearised at its own equilibrium, "
+                 "found by Newton from q0 at rest.")
+    else:
+        sec.text(f"Linearised from {robot}.tau_ext to {robot}.q at q* = "
+                 f"{matrix_text(np.degrees(q_op))} deg with {pd}.q_des = q* and qdot = 0 "
+                 "(an equilibrium when the gravity is compensated; the point reached is "
+                 "stated below).")
     friction = np.asarray(arm.friction, dtype=float)
     cases = [("without friction", linear_case(ctx, pd, q_op, 0.0))]
     if np.any(friction != 0):

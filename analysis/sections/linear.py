@@ -54,20 +54,21 @@ def _point_text(lin) -> list[str]:
     if lin.tables:
         lines.append(f"Noise sources ({', '.join(lin.tables)}) enter at their mean; they "
                      "are not sample rates of the model.")
-    lines += list(op.notes)
+    lines += [n[:1].upper() + n[1:] + "." for n in op.notes]
     return lines
 
 
 def _loop_and_bandwidth(ctx: Context) -> tuple[str | None, list, list]:
     """The loop to open, and the reference inputs and outputs for the bandwidth."""
-    inputs, outputs = [], []
+    inputs, outputs, controlled = [], [], False
     robot = ctx.blocks_of("PlanarArm")
     for type_name, (ref, out) in REFERENCES.items():
         for name in ctx.blocks_of(type_name):
+            controlled = True
             if robot and not ctx.driven(name, ref):
                 inputs.append(f"{name}.{ref}")
                 outputs.append(f"{robot[0]}.{out}")
-    loop = ctx.loop or (f"{robot[0]}.tau" if robot and inputs else None)
+    loop = ctx.loop or (f"{robot[0]}.tau" if robot and controlled else None)
     return loop, inputs[:1], outputs[:1]
 
 
