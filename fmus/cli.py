@@ -57,8 +57,10 @@ def _is_diagram(source: str) -> bool:
 @click.option("--q0", help="robot: initial joint angles in rad, or with a unit: "
               "'[-60, -30, 20] deg'  [default: 0]")
 @click.option("--qdot0", help="robot: initial joint rates in rad/s  [default: 0]")
-@click.option("--step", default="1 ms", show_default=True,
-              help="internal RK4 step of the co-simulation interface")
+@click.option("--step", help="internal fixed RK4 step of the co-simulation interface "
+              "(fmi2DoStep)  [default: 1 ms for a robot, the solver's step for a diagram]")
+@click.option("--t-end", "t_end", help="stop time of the FMU's default experiment  [default: "
+              "none for a robot, the solver's t_end for a diagram]")
 @click.option("--variant", "-v", help="diagram: name of one of the diagram's variants")
 @click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=VALUE",
               help="diagram: override a parameter (repeatable)")
@@ -68,28 +70,30 @@ def _is_diagram(source: str) -> bool:
 @click.option("--output-port", "--out-port", "outputs", multiple=True, metavar="BLOCK.PORT",
               help="diagram: an output port that becomes FMU outputs (repeatable; default: "
               "the exported outputs, else the logged signals)")
-def export(source, output, friction, q0, qdot0, step, variant, sets, inputs, outputs):
+def export(source, output, friction, q0, qdot0, step, t_end, variant, sets, inputs, outputs):
     """Export the plant of robot SOURCE, or the diagram file SOURCE, as the FMU OUTPUT.
 
     For a robot (planar3, planarN or a robot YAML file) the FMU has states q and qdot,
     inputs tau and tau_ext, outputs q, qdot, x, xdot, m_kin and w, and the robot
-    parameters and the friction as tunable parameters.
+    parameters and the friction as tunable parameters; its default experiment starts at 0
+    with the step --step and stops at --t-end, if given.
 
     For a diagram (a YAML file with 'blocks:'; all blocks continuous and symbolic) the FMU
     integrates the whole diagram: its states, the inputs given by --input (added to what
     drives those ports), the outputs given by --output-port, and every tunable block
-    parameter, e.g. 'pd.Kp[1,1]'.  Both have Model Exchange and Co-Simulation.
+    parameter, e.g. 'pd.Kp[1,1]'; its default experiment is the diagram's solver section
+    (start 0, t_end, rtol, step).  Both have Model Exchange and Co-Simulation (fixed-step
+    RK4 at the parameter cs_step; the importer's tolerance is not used).
     """
-    cs_step = _quantity(step, "s", "--step")
-    if cs_step.size != 1 or not float(cs_step) > 0:
-        _fail(f"--step {step}: give one positive step, e.g. '1 ms'")
+    cs_step = _positive(step, "--step", "1 ms") if step is not None else None
+    stop_time = _positive(t_end, "--t-end", "10 s") if t_end is not None else None
     if _is_diagram(source):
         plant_only = [name for name, value in (("--friction", friction), ("--q0", q0),
                                                ("--qdot0", qdot0)) if value is not None]
         if plant_only:
             _fail(f"{plant_only[0]} applies to robot plants; for the diagram {source} set the "
                   "block parameter instead, e.g. --set robot.friction=0.5")
-        spec = _diagram_spec(source, variant, sets, inputs, outputs, float(cs_step))
+        spec = _diagram_spec(source, variant, sets, inputs, outputs, cs_step, stop_time)
         detail = (f"{len(spec.state_names)} states, {len(spec.input_names)} inputs, "
                   f"{len(spec.output_names)} outputs, {len(spec.parameter_names)} parameters")
     else:
@@ -99,7 +103,7 @@ def export(source, output, friction, q0, qdot0, step, variant, sets, inputs, out
         if diagram_only:
             _fail(f"{diagram_only[0]} applies to diagram files; {source} is not one "
                   "(a .yaml file whose top level has 'blocks:')")
-        spec, n = _plant_spec(source, friction, q0, qdot0, float(cs_step))
+        spec, n = _plant_spec(source, friction, q0, qdot0, cs_step or 1e-3, stop_time)
         detail = f"{n} joints"
     from .export import export_fmu
 
@@ -110,7 +114,14 @@ def export(source, output, friction, q0, qdot0, step, variant, sets, inputs, out
     click.echo(f"{path}: {spec.model_name}, {detail}, {path.stat().st_size / 1024:.1f} KB")
 
 
-def _plant_spec(source, friction, q0, qdot0, cs_step):
+def _positive(text: str, option: str, example: str) -> float:
+    value = _quantity(text, "s", option)
+    if value.size != 1 or not float(value) > 0:
+        _fail(f"{option} {text}: give one positive time, e.g. '{example}'")
+    return float(value)
+
+
+def _plant_spec(source, friction, q0, qdot0, cs_step, stop_time):
     from hrisim.blocks.robot.params import load_robot
 
     from .plant import plant_fmu_spec
@@ -125,12 +136,12 @@ def _plant_spec(source, friction, q0, qdot0, cs_step):
         "qdot0": _quantity(qdot0 or "0", "rad/s", "--qdot0"),
     }
     try:
-        return plant_fmu_spec(params, cs_step=cs_step, **values), params.n
+        return plant_fmu_spec(params, cs_step=cs_step, stop_time=stop_time, **values), params.n
     except ValueError as exc:
         _fail(str(exc))
 
 
-def _diagram_spec(source, variant, sets, inputs, outputs, cs_step):
+def _diagram_spec(source, variant, sets, inputs, outputs, cs_step, stop_time):
     from hrisim.core.diagram import load
     from hrisim.core.errors import DiagramError
 
@@ -142,7 +153,8 @@ def _diagram_spec(source, variant, sets, inputs, outputs, cs_step):
         _fail("\n" + str(exc) if "\n" in str(exc) else str(exc))
     try:
         return diagram_fmu_spec(diagram, list(inputs) if inputs else None,
-                                list(outputs) if outputs else None, cs_step)
+                                list(outputs) if outputs else None, cs_step,
+                                stop_time=stop_time)
     except ValueError as exc:
         _fail(str(exc))
 

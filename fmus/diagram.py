@@ -43,7 +43,8 @@ from hrisim.core.loader import inner_output
 from hrisim.core.system import System
 from hrisim.core.wiring import Endpoint, parse_signal
 
-from .spec import _NAME, FmuModelSpec
+from .meaning import parameter_details, port_description, port_unit
+from .spec import _NAME, Experiment, FmuModelSpec
 
 CLOCK_NAME = "clock"
 """Name of the state that integrates the diagram time when the model depends on it."""
@@ -164,8 +165,9 @@ def _outputs(diagram, outputs) -> list[tuple[str, tuple[str, str], list[int]]]:
     return out
 
 
-def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
-                     model_name: str | None = None) -> FmuModelSpec:
+def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None = None,
+                     model_name: str | None = None,
+                     stop_time: float | None = None) -> FmuModelSpec:
     """The FMU model of a loaded diagram whose blocks are all continuous and symbolic.
 
     Parameters
@@ -178,10 +180,14 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     outputs : list of str, optional
         Output ports ``block.port`` (an index selects elements, 0-based as in hrisim);
         default: the exported outputs (``ports: outputs:``), else the ``log`` signals.
-    cs_step : float
-        Internal RK4 step of the co-simulation interface (s).
+    cs_step : float, optional
+        Internal RK4 step of the co-simulation interface (s); default: the solver's
+        ``step``.
     model_name : str, optional
         Default: the diagram file's name, with the variant (``joint_pd_tuned``).
+    stop_time : float, optional
+        Stop time of the default experiment (s); default: the solver's ``t_end``.  The
+        default experiment starts at 0 with the solver's ``rtol`` and ``step``.
 
     Returns
     -------
@@ -209,15 +215,18 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     p_all = system.p0()
 
     # FMU parameters: the tunable entries of P; the enable flags are fixed at their values
-    p_names, p_index, units = [], [], {}
+    p_names, p_index, units, texts = [], [], {}, {}
     for (block, key), slot in system.p.slots.items():
         if key == "__enabled__":
             continue
-        p_names += _parameter_names(block, key, diagram.blocks[block].tunables()[key])
+        names = _parameter_names(block, key, diagram.blocks[block].tunables()[key])
+        p_names += names
         p_index += range(slot.start, slot.start + slot.size)
-        spec = diagram.blocks[block].params.get(key)
-        if spec is not None and spec.unit:
-            units.update(dict.fromkeys(p_names[-slot.size:], spec.unit))
+        for name, (unit, text) in zip(names, parameter_details(diagram.blocks[block], key,
+                                                                slot.size)):
+            texts[name] = text
+            if unit:
+                units[name] = unit
     n_x = system.x.size
     x = ca.SX.sym("x", n_x)
     p = ca.SX.sym("p", len(p_names))
@@ -235,9 +244,13 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
         size = port_sizes.pop()
         sizes.append(size)
         u_names += _element_names(name, size)
-        port_units = {diagram.blocks[b].d.inputs[q].unit for b, q in ports}
+        port_units = {port_unit(diagram, b, q, "inputs") for b, q in ports}
         if len(port_units) == 1 and (unit := port_units.pop()):
             units.update(dict.fromkeys(u_names[-size:], unit))
+        b, q = ports[0]
+        text = port_description(diagram, b, q, "inputs")
+        text += f", added to what drives {', '.join(f'{b}.{q}' for b, q in ports)}"
+        texts.update(dict.fromkeys(u_names[-size:], text))
     u = ca.SX.sym("u", len(u_names))
     w = ca.SX.zeros(system.w.size)
     start = 0
@@ -253,9 +266,11 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
         size = diagram.blocks[key[0]].out_size[key[1]]
         names = _element_names(name, size)
         y_names += [names[i] for i in indices]
-        unit = diagram.blocks[key[0]].d.outputs[key[1]].unit
+        unit = port_unit(diagram, *key, "outputs")
         if unit:
             units.update(dict.fromkeys(y_names[-len(indices):], unit))
+        texts.update(dict.fromkeys(y_names[-len(indices):],
+                                   port_description(diagram, *key, "outputs")))
     y_sym = ca.vertcat(*y_parts) if y_parts else ca.SX(0, 1)
 
     timed = n_x == 0 or bool(ca.depends_on(ca.vertcat(system.XDOT, y_sym), t))
@@ -268,21 +283,47 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     xdot = ca.vertcat(xdot, ca.SX.ones(1)) if timed else xdot
 
     x_names = _state_names(diagram, system, y, y_names, x)
+    signals = ca.Function("signals", args, [system.signals[k] for k in system.signals])
+    _state_meaning(diagram, system, dict(zip(system.signals, signals(*values))), x, x_names,
+                   units, texts)
     if timed:
         x_names.append(CLOCK_NAME)
         units[CLOCK_NAME] = "s"
-    units["cs_step"] = "s"
+        texts[CLOCK_NAME] = "diagram time, from 0 at the start of the FMU run (der(clock) = 1)"
     x0 = np.concatenate([system.x0(), [0.0] if timed else []])
     ode = ca.Function("ode", [xs, u, p], [xdot])
     out = ca.Function("out", [xs, u, p], [y])
     stem = diagram.path.stem + (f"_{diagram.variant}" if diagram.variant else "")
     description = diagram.description.splitlines()[0] if diagram.description else \
         f"Diagram {diagram.path.name}"
+    solver = diagram.settings
+    experiment = Experiment(0.0, solver.t_end if stop_time is None else stop_time,
+                            solver.rtol, solver.step)
     return FmuModelSpec(
         model_name=model_name or stem, description=description, ode=ode, output=out,
         state_names=x_names, x0=x0, input_names=u_names, u0=np.zeros(len(u_names)),
         output_names=y_names, parameter_names=p_names, p0=p_all[p_index], units=units,
-        cs_step=cs_step)
+        descriptions=texts, cs_step=solver.step if cs_step is None else cs_step,
+        experiment=experiment)
+
+
+def _state_meaning(diagram, system: System, signals: dict, x, x_names, units, texts) -> None:
+    """Unit and description of every block state: those of the block's output that is the
+    state (``robot.q`` for the state ``robot.q[1]``), if there is one."""
+    for block, slot in system.x.slots.items():
+        b = diagram.blocks[block]
+        for i in range(slot.size):
+            name = x_names[slot.start + i]
+            found = [port for port in b.d.outputs if any(
+                ca.is_equal(signals[(block, port)][k], x[slot.start + i])
+                for k in range(signals[(block, port)].numel()))]
+            if not found:
+                texts.setdefault(name, f"state {i + 1} of {b.type_name} {block}")
+                continue
+            texts.setdefault(name, port_description(diagram, block, found[0], "outputs"))
+            unit = port_unit(diagram, block, found[0], "outputs")
+            if unit:
+                units.setdefault(name, unit)
 
 
 def _state_names(diagram, system: System, y, y_names: list[str], x) -> list[str]:

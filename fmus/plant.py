@@ -26,9 +26,14 @@ from hrisim.core.block import ParamError
 
 from .block import Fmu
 from .cache import cached_fmu
-from .spec import FmuModelSpec
+from .meaning import theta_details
+from .spec import Experiment, FmuModelSpec
 
-_THETA_UNITS = {"l": "m", "m": "kg", "c": "m", "I": "kg.m2"}
+_PORTS = {"q": ("rad", "joint angle"), "qdot": ("rad/s", "joint rate"),
+          "tau": ("N.m", "motor torque"), "tau_ext": ("N.m", "external joint torque"),
+          "x": ("m", "TCP position"), "xdot": ("m/s", "TCP velocity"),
+          "m_kin": ("m2", "manipulability l1 l2 |sin q2|"),
+          "w": ("m2", "manipulability sqrt det(J J^T)")}
 
 
 def _per_joint(name: str, value, n: int) -> np.ndarray:
@@ -51,7 +56,7 @@ def plant_variable_names(n: int) -> dict[str, list[str]]:
 
 
 def plant_fmu_spec(params: ArmParameters, friction=0.0, q0=0.0, qdot0=0.0,
-                   cs_step: float = 1e-3) -> FmuModelSpec:
+                   cs_step: float = 1e-3, stop_time: float | None = None) -> FmuModelSpec:
     """The FMU model of the planar arm plant.
 
     Parameters
@@ -65,7 +70,10 @@ def plant_fmu_spec(params: ArmParameters, friction=0.0, q0=0.0, qdot0=0.0,
         Start values of the joint angles (rad) and rates (rad/s), one for all joints or one
         per joint; written at full double precision.
     cs_step : float
-        Internal RK4 step of the co-simulation interface (s).
+        Internal RK4 step of the co-simulation interface (s); also the step of the default
+        experiment, which starts at 0.
+    stop_time : float, optional
+        Stop time of the default experiment (s); none by default.
 
     Returns
     -------
@@ -104,14 +112,13 @@ def plant_fmu_spec(params: ArmParameters, friction=0.0, q0=0.0, qdot0=0.0,
 
     names = plant_variable_names(n)
     theta_names = params.theta_names()
-    units = {}
-    for i in range(1, n + 1):
-        units.update({f"q[{i}]": "rad", f"qdot[{i}]": "rad/s", f"der(q[{i}])": "rad/s",
-                      f"der(qdot[{i}])": "rad/s2", f"tau[{i}]": "N.m", f"tau_ext[{i}]": "N.m"})
-    units.update({"x[1]": "m", "x[2]": "m", "xdot[1]": "m/s", "xdot[2]": "m/s",
-                  "m_kin": "m2", "w": "m2", "g": "m/s2", "cs_step": "s"})
-    units.update({name: _THETA_UNITS[name[0]] for name in theta_names if name != "g"})
-    units.update({name: "N.m.s/rad" for name in friction_names})
+    units, texts = {}, {}
+    for name in names["states"] + names["inputs"] + names["outputs"]:
+        units[name], texts[name] = _PORTS[name.split("[")[0]]
+    for name, (unit, text) in zip(theta_names, theta_details(params)):
+        units[name], texts[name] = unit, text
+    units.update(dict.fromkeys(friction_names, "N.m.s/rad"))
+    texts.update(dict.fromkeys(friction_names, "viscous joint friction f, tau_f = -f qdot"))
     description = (f"Planar {n}-link arm {params.name}: M(q) qddot + C(q, qdot) qdot + g(q) = "
                    "tau + tau_ext - friction qdot; TCP position and velocity, manipulability")
     return FmuModelSpec(
@@ -119,7 +126,9 @@ def plant_fmu_spec(params: ArmParameters, friction=0.0, q0=0.0, qdot0=0.0,
         state_names=names["states"], x0=np.concatenate([q0, qdot0]),
         input_names=names["inputs"], u0=np.zeros(2 * n), output_names=names["outputs"],
         parameter_names=theta_names + friction_names,
-        p0=np.concatenate([params.vector(), friction_values]), units=units, cs_step=cs_step)
+        p0=np.concatenate([params.vector(), friction_values]), units=units,
+        descriptions=texts, cs_step=cs_step,
+        experiment=Experiment(0.0, stop_time, None, cs_step))
 
 
 class PlanarArmFmu(Fmu):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -99,8 +100,9 @@ def test_model_exchange_matches_the_engine(loop_fmu):
 def test_co_simulation_matches_the_engine_rk4(loop_fmu):
     reference = load(JOINT_PD, "tuned").simulate(settings=SolverSettings(
         method="rk4", step=1e-3, t_end=T_END, log_step=1e-3))
-    fmu = simulate_fmu(loop_fmu, fmi_type="CoSimulation", stop_time=T_END,
-                       output_interval=1e-3, output=Q, start_values={"cs_step": 1e-3})
+    # the stop time (10 s) from the default experiment
+    fmu = simulate_fmu(loop_fmu, fmi_type="CoSimulation", output_interval=1e-3, output=Q,
+                       start_values={"cs_step": 1e-3})
     assert np.allclose(fmu["time"], reference.time, rtol=0, atol=1e-12)
     error = np.abs(columns(fmu, Q) - reference["robot.q"]).max()
     assert error < 1e-6, error
@@ -188,3 +190,88 @@ def test_command_line_errors(tmp_path):
 def test_help_names_both_sources():
     text = " ".join(hrisim_cli("fmu", "export", "--help").output.split())
     assert "diagram file SOURCE" in text and "--output-port" in text
+
+
+def test_default_experiment_is_the_solver_section(loop_fmu, tmp_path):
+    experiment = read_model_description(loop_fmu).defaultExperiment
+    values = [float(getattr(experiment, k)) for k in ("startTime", "stopTime", "tolerance",
+                                                      "stepSize")]
+    assert values == [0.0, 10.0, 1e-8, 1e-3]  # joint_pd: t_end 10, rtol and step defaults
+    spec = diagram_fmu_spec(load(JOINT_PD), stop_time=2.5)
+    assert (spec.experiment.stop_time, spec.cs_step) == (2.5, 1e-3)
+    data = yaml.safe_load(JOINT_PD.read_text())
+    data["solver"] = {"method": "rk4", "step": "0.5 ms", "t_end": 3, "rtol": 1e-6}
+    for block in data["blocks"].values():
+        if "model" in block:
+            block["model"] = MODEL
+    spec = diagram_fmu_spec(load(write_yaml(tmp_path, "fast.yaml", data)))
+    e = spec.experiment
+    assert (e.start_time, e.stop_time, e.tolerance, e.step_size, spec.cs_step) == \
+        (0.0, 3.0, 1e-6, 5e-4, 5e-4)
+
+
+def test_every_variable_has_its_unit_and_a_description():
+    spec = diagram_fmu_spec(load(JOINT_PD, "tuned"))  # outputs: the logged signals
+    units, texts = spec.units, spec.descriptions
+    for i in (1, 2, 3):
+        assert units[f"robot.q[{i}]"] == "rad" and units[f"robot.qdot[{i}]"] == "rad/s"
+        assert units[f"der(robot.qdot[{i}])"] == "rad/s2"
+        assert units[f"motors.out[{i}]"] == "N.m"  # a Sum: the unit of robot.tau it drives
+        assert units[f"robot.friction[{i}]"] == "N.m.s/rad"
+    theta = [units[f"robot.theta[{i}]"] for i in range(1, 14)]
+    assert theta == ["m"] * 3 + ["kg"] * 3 + ["m"] * 3 + ["kg.m2"] * 3 + ["m/s2"]
+    assert texts["robot.theta[4]"] == "robot parameter m1: mass of link 1"
+    assert texts["pd.Kp[2,2]"].startswith("stiffness") and "JointPD pd" in texts["pd.Kp[2,2]"]
+    assert texts["motors.out[1]"] == "output out of Sum motors"
+    named = spec.state_names + spec.input_names + spec.output_names + spec.parameter_names
+    assert all(texts.get(n) for n in named)
+    driven = diagram_fmu_spec(load(JOINT_PD, "tuned"), inputs=["robot.tau_ext"])
+    assert driven.descriptions["robot.tau_ext[1]"] == (
+        "external joint torque (input tau_ext of PlanarArm robot), added to what drives "
+        "robot.tau_ext")
+
+
+def shipped_diagram_fmu(path, folder):
+    """The FMU of a shipped diagram, or None when the diagram cannot be exported."""
+    try:
+        spec = diagram_fmu_spec(load(path))
+    except ValueError as exc:
+        assert "cannot export the diagram as an FMU" in str(exc), exc
+        return None
+    return export_fmu(spec, folder / f"{path.stem}.fmu")
+
+
+def test_every_shipped_diagram_that_can_export_validates(tmp_path):
+    shipped = sorted(JOINT_PD.parent.glob("*.yaml"))
+    with ThreadPoolExecutor(2) as pool:  # the compiler runs outside the GIL
+        fmus = dict(zip((p.stem for p in shipped),
+                        pool.map(lambda p: shipped_diagram_fmu(p, tmp_path), shipped)))
+    exported = sorted(name for name, fmu in fmus.items() if fmu)
+    assert {"joint_pd", "joint_pd_zeta", "gravity_compensation", "free_fall",
+            "cartesian_impedance", "nullspace"} <= set(exported)
+    for name in exported:
+        assert validate_fmu(str(fmus[name])) == [], name
+        md = read_model_description(fmus[name])
+        assert all(v.description for v in md.modelVariables), name
+        assert all(u.baseUnit is not None for u in md.unitDefinitions), name
+        assert float(md.defaultExperiment.stopTime) > 0, name
+
+
+def test_a_file_name_that_is_no_identifier(tmp_path):
+    path = tmp_path / "_x.yaml"
+    path.write_text((DIAGRAMS / "lag.yaml").read_text())
+    result = hrisim_cli("fmu", "export", path, "-o", tmp_path / "x.fmu")
+    assert result.exit_code == 0, result.output
+    md = read_model_description(tmp_path / "x.fmu")
+    assert md.modelName == "_x" and md.coSimulation.modelIdentifier == "x"
+    assert validate_fmu(str(tmp_path / "x.fmu")) == []
+
+
+def test_plant_stop_time_option(tmp_path):
+    result = hrisim_cli("fmu", "export", "planar3", "--t-end", "2.5 s", "-o", tmp_path / "p.fmu")
+    assert result.exit_code == 0, result.output
+    experiment = read_model_description(tmp_path / "p.fmu").defaultExperiment
+    assert (experiment.startTime, experiment.stopTime, experiment.stepSize) == \
+        ("0.0", "2.5", "0.001")
+    result = hrisim_cli("fmu", "export", "planar3", "--t-end", "0", "-o", tmp_path / "q.fmu")
+    assert result.exit_code == 2 and "--t-end 0: give one positive time" in result.output

@@ -535,6 +535,23 @@ def plant(tmp_path_factory):
     return export_fmu(spec, tmp_path_factory.mktemp("plant") / "planar3_plant.fmu")
 
 
+def test_plant_fmu_is_valid_and_documented(plant):
+    assert validate_fmu(str(plant)) == []
+    md = read_model_description(plant)
+    experiment = md.defaultExperiment  # no stop time unless asked for (--t-end)
+    assert (experiment.startTime, experiment.stopTime, experiment.stepSize) == ("0.0", None,
+                                                                                "0.001")
+    variables = {v.name: v for v in md.modelVariables}
+    assert all(v.description for v in variables.values())
+    expected = {"q[1]": "rad", "qdot[3]": "rad/s", "der(qdot[2])": "rad/s2", "tau[1]": "N.m",
+                "tau_ext[3]": "N.m", "x[2]": "m", "xdot[1]": "m/s", "m_kin": "m2", "l2": "m",
+                "m3": "kg", "c1": "m", "I2": "kg.m2", "g": "m/s2", "friction[2]": "N.m.s/rad",
+                "cs_step": "s"}
+    assert {n: variables[n].unit for n in expected} == expected
+    assert variables["q[3]"].displayUnit == "deg"
+    assert variables["I2"].description == "I2: inertia of link 2 about its centre of mass"
+
+
 def test_plant_directional_derivatives(plant, tmp_path):
     unzipdir = extract(plant, unzipdir=tmp_path)
     names = plant_variable_names(3)
