@@ -71,7 +71,8 @@ class PlanarArm(RobotBlock):
             raise ParamError("friction", "a friction coefficient is negative", "give f >= 0")
         self.d.inputs = {"tau": Port(n, "N*m", doc="motor torque"),
                          "tau_ext": Port(n, "N*m", default=0.0, doc="external joint torque")}
-        self.d.outputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s"),
+        self.d.outputs = {"q": Port(n, "rad", doc="joint angles"),
+                          "qdot": Port(n, "rad/s", doc="joint rates"),
                           "x": Port(2, "m", doc="TCP position"),
                           "xdot": Port(2, "m/s", doc="TCP velocity"),
                           "m_kin": Port(1, "m^2", doc="manipulability l1 l2 |sin q2|"),
