@@ -23,6 +23,11 @@ FMU's ``ode`` and ``output`` functions:
   values from the diagram with its variant and overrides.  Disabled blocks stay disabled
   (their outputs and state derivatives are zero).
 
+Units and descriptions come from the ports and parameters (:mod:`hrisim.fmus.meaning`); a
+state has those of the block output that equals it (``robot.q``).  The default experiment is
+the diagram's ``solver`` section: start 0, stop ``t_end``, tolerance ``rtol`` and step
+``step``, which is also the default internal step ``cs_step``.
+
 Indices are 1-based in all FMI names (hrisim's own signal selections are 0-based).  Diagrams
 with discrete states (sampled blocks), table sources (noise) or opaque blocks (FMUs, Python
 functions) cannot be written as one ODE and are refused, as are events that change

@@ -15,7 +15,9 @@ are exposed as the state variables themselves.  Directional derivatives
     [d der(x); d y] = d(ode, out)/d(x, u, p) . [dx; du; dp]
 
 Co-Simulation integrates with fixed-step RK4 at the parameter ``cs_step``; the tolerance
-given to ``fmi2SetupExperiment`` is not used (the model description says so).
+given to ``fmi2SetupExperiment`` is not used (the model description says so), a stop time
+given there is enforced.  Units are defined with their ``BaseUnit`` (:mod:`.units`) and
+``rad`` has the display unit ``deg``; the ``DefaultExperiment`` is the spec's experiment.
 """
 
 from __future__ import annotations
