@@ -289,8 +289,15 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None =
 
     x_names = _state_names(diagram, system, y, y_names, x)
     signals = ca.Function("signals", args, [system.signals[k] for k in system.signals])
-    _state_meaning(diagram, system, dict(zip(system.signals, signals(*values))), x, x_names,
-                   units, texts)
+    states = {x[slot.start + i].name(): (block, x_names[slot.start + i])
+              for block, slot in system.x.slots.items() for i in range(slot.size)}
+    parameters = {p[k].name(): (name.split(".")[0], name) for k, name in enumerate(p_names)}
+    _meaning_from_outputs(diagram, dict(zip(system.signals, signals(*values))), states,
+                          parameters, units, texts)
+    for block, slot in system.x.slots.items():
+        for i in range(slot.size):
+            texts.setdefault(x_names[slot.start + i],
+                             f"state {i + 1} of {diagram.blocks[block].type_name} {block}")
     if timed:
         x_names.append(CLOCK_NAME)
         units[CLOCK_NAME] = "s"
@@ -312,23 +319,27 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None =
         experiment=experiment)
 
 
-def _state_meaning(diagram, system: System, signals: dict, x, x_names, units, texts) -> None:
-    """Unit and description of every block state: those of the block's output that is the
-    state (``robot.q`` for the state ``robot.q[1]``), if there is one."""
-    for block, slot in system.x.slots.items():
-        b = diagram.blocks[block]
-        for i in range(slot.size):
-            name = x_names[slot.start + i]
-            found = [port for port in b.d.outputs if any(
-                ca.is_equal(signals[(block, port)][k], x[slot.start + i])
-                for k in range(signals[(block, port)].numel()))]
-            if not found:
-                texts.setdefault(name, f"state {i + 1} of {b.type_name} {block}")
-                continue
-            texts.setdefault(name, port_description(diagram, block, found[0], "outputs"))
-            unit = port_unit(diagram, block, found[0], "outputs")
-            if unit:
-                units.setdefault(name, unit)
+def _meaning_from_outputs(diagram, signals: dict, states: dict, parameters: dict, units,
+                         texts) -> None:
+    """Units and descriptions of the states and parameters that a block outputs unchanged.
+
+    ``states`` and ``parameters`` map the name of a state or parameter symbol to ``(block,
+    FMI name)``.  A state gets the unit and description of its block's output that is the
+    state (``robot.q`` for ``robot.q[1]``), a parameter without a unit the unit of its
+    block's output that is the parameter (the ``value`` of a ``Constant``).
+    """
+    for (block, port), signal in signals.items():
+        for k in range(signal.numel()):
+            key = signal[k].name() if signal[k].is_symbolic() else ""
+            for table, describe in ((states, True), (parameters, False)):
+                owner, name = table.get(key, (None, None))
+                if owner != block:
+                    continue
+                if describe:
+                    texts.setdefault(name, port_description(diagram, block, port, "outputs"))
+                unit = port_unit(diagram, block, port, "outputs")
+                if unit:
+                    units.setdefault(name, unit)
 
 
 def _state_names(diagram, system: System, y, y_names: list[str], x) -> list[str]:

@@ -223,8 +223,12 @@ def test_every_variable_has_its_unit_and_a_description():
     assert texts["robot.theta[4]"] == "robot parameter m1: mass of link 1"
     assert texts["pd.Kp[2,2]"].startswith("stiffness") and "JointPD pd" in texts["pd.Kp[2,2]"]
     assert texts["motors.out[1]"] == "output out of Sum motors"
+    assert texts["robot.qdot[2]"] == "joint rates (output qdot of PlanarArm robot)"
+    assert texts["der(robot.q[1])"] == "time derivative of robot.q[1]"
     named = spec.state_names + spec.input_names + spec.output_names + spec.parameter_names
     assert all(texts.get(n) for n in named)
+    free_fall = diagram_fmu_spec(load(JOINT_PD.with_name("free_fall.yaml")))
+    assert free_fall.units["motors.value[1]"] == "N.m"  # a Constant: the unit of its output
     driven = diagram_fmu_spec(load(JOINT_PD, "tuned"), inputs=["robot.tau_ext"])
     assert driven.descriptions["robot.tau_ext[1]"] == (
         "external joint torque (input tau_ext of PlanarArm robot), added to what drives "
@@ -253,6 +257,7 @@ def test_every_shipped_diagram_that_can_export_validates(tmp_path):
         assert validate_fmu(str(fmus[name])) == [], name
         md = read_model_description(fmus[name])
         assert all(v.description for v in md.modelVariables), name
+        assert all(v.unit for v in md.modelVariables), name  # every one has a unit here
         assert all(u.baseUnit is not None for u in md.unitDefinitions), name
         assert float(md.defaultExperiment.stopTime) > 0, name
 
