@@ -224,7 +224,7 @@ def test_every_variable_has_its_unit_and_a_description():
     assert texts["pd.Kp[2,2]"].startswith("stiffness") and "JointPD pd" in texts["pd.Kp[2,2]"]
     assert texts["motors.out[1]"] == "output out of Sum motors"
     assert texts["robot.qdot[2]"] == "joint rates (output qdot of PlanarArm robot)"
-    assert texts["der(robot.q[1])"] == "time derivative of robot.q[1]"
+    assert texts["robot.q[1]"] == "joint angles (output q of PlanarArm robot)"
     named = spec.state_names + spec.input_names + spec.output_names + spec.parameter_names
     assert all(texts.get(n) for n in named)
     free_fall = diagram_fmu_spec(load(JOINT_PD.with_name("free_fall.yaml")))
