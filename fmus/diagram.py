@@ -23,6 +23,11 @@ FMU's ``ode`` and ``output`` functions:
   values from the diagram with its variant and overrides.  Disabled blocks stay disabled
   (their outputs and state derivatives are zero).
 
+Units and descriptions come from the ports and parameters (:mod:`hrisim.fmus.meaning`); a
+state has those of the block output that equals it (``robot.q``).  The default experiment is
+the diagram's ``solver`` section: start 0, stop ``t_end``, tolerance ``rtol`` and step
+``step``, which is also the default internal step ``cs_step``.
+
 Indices are 1-based in all FMI names (hrisim's own signal selections are 0-based).  Diagrams
 with discrete states (sampled blocks), table sources (noise) or opaque blocks (FMUs, Python
 functions) cannot be written as one ODE and are refused, as are events that change
@@ -43,7 +48,8 @@ from hrisim.core.loader import inner_output
 from hrisim.core.system import System
 from hrisim.core.wiring import Endpoint, parse_signal
 
-from .spec import _NAME, FmuModelSpec
+from .meaning import parameter_details, port_description, port_unit
+from .spec import _NAME, Experiment, FmuModelSpec
 
 CLOCK_NAME = "clock"
 """Name of the state that integrates the diagram time when the model depends on it."""
@@ -164,8 +170,9 @@ def _outputs(diagram, outputs) -> list[tuple[str, tuple[str, str], list[int]]]:
     return out
 
 
-def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
-                     model_name: str | None = None) -> FmuModelSpec:
+def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None = None,
+                     model_name: str | None = None,
+                     stop_time: float | None = None) -> FmuModelSpec:
     """The FMU model of a loaded diagram whose blocks are all continuous and symbolic.
 
     Parameters
@@ -178,10 +185,14 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     outputs : list of str, optional
         Output ports ``block.port`` (an index selects elements, 0-based as in hrisim);
         default: the exported outputs (``ports: outputs:``), else the ``log`` signals.
-    cs_step : float
-        Internal RK4 step of the co-simulation interface (s).
+    cs_step : float, optional
+        Internal RK4 step of the co-simulation interface (s); default: the solver's
+        ``step``.
     model_name : str, optional
         Default: the diagram file's name, with the variant (``joint_pd_tuned``).
+    stop_time : float, optional
+        Stop time of the default experiment (s); default: the solver's ``t_end``.  The
+        default experiment starts at 0 with the solver's ``rtol`` and ``step``.
 
     Returns
     -------
@@ -209,15 +220,18 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     p_all = system.p0()
 
     # FMU parameters: the tunable entries of P; the enable flags are fixed at their values
-    p_names, p_index, units = [], [], {}
+    p_names, p_index, units, texts = [], [], {}, {}
     for (block, key), slot in system.p.slots.items():
         if key == "__enabled__":
             continue
-        p_names += _parameter_names(block, key, diagram.blocks[block].tunables()[key])
+        names = _parameter_names(block, key, diagram.blocks[block].tunables()[key])
+        p_names += names
         p_index += range(slot.start, slot.start + slot.size)
-        spec = diagram.blocks[block].params.get(key)
-        if spec is not None and spec.unit:
-            units.update(dict.fromkeys(p_names[-slot.size:], spec.unit))
+        for name, (unit, text) in zip(names, parameter_details(diagram.blocks[block], key,
+                                                                slot.size)):
+            texts[name] = text
+            if unit:
+                units[name] = unit
     n_x = system.x.size
     x = ca.SX.sym("x", n_x)
     p = ca.SX.sym("p", len(p_names))
@@ -235,9 +249,13 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
         size = port_sizes.pop()
         sizes.append(size)
         u_names += _element_names(name, size)
-        port_units = {diagram.blocks[b].d.inputs[q].unit for b, q in ports}
+        port_units = {port_unit(diagram, b, q, "inputs") for b, q in ports}
         if len(port_units) == 1 and (unit := port_units.pop()):
             units.update(dict.fromkeys(u_names[-size:], unit))
+        b, q = ports[0]
+        text = port_description(diagram, b, q, "inputs")
+        text += f", added to what drives {', '.join(f'{b}.{q}' for b, q in ports)}"
+        texts.update(dict.fromkeys(u_names[-size:], text))
     u = ca.SX.sym("u", len(u_names))
     w = ca.SX.zeros(system.w.size)
     start = 0
@@ -253,9 +271,11 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
         size = diagram.blocks[key[0]].out_size[key[1]]
         names = _element_names(name, size)
         y_names += [names[i] for i in indices]
-        unit = diagram.blocks[key[0]].d.outputs[key[1]].unit
+        unit = port_unit(diagram, *key, "outputs")
         if unit:
             units.update(dict.fromkeys(y_names[-len(indices):], unit))
+        texts.update(dict.fromkeys(y_names[-len(indices):],
+                                   port_description(diagram, *key, "outputs")))
     y_sym = ca.vertcat(*y_parts) if y_parts else ca.SX(0, 1)
 
     timed = n_x == 0 or bool(ca.depends_on(ca.vertcat(system.XDOT, y_sym), t))
@@ -268,21 +288,58 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float = 1e-3,
     xdot = ca.vertcat(xdot, ca.SX.ones(1)) if timed else xdot
 
     x_names = _state_names(diagram, system, y, y_names, x)
+    signals = ca.Function("signals", args, [system.signals[k] for k in system.signals])
+    states = {x[slot.start + i].name(): (block, x_names[slot.start + i])
+              for block, slot in system.x.slots.items() for i in range(slot.size)}
+    parameters = {p[k].name(): (name.split(".")[0], name) for k, name in enumerate(p_names)}
+    _meaning_from_outputs(diagram, dict(zip(system.signals, signals(*values))), states,
+                          parameters, units, texts)
+    for block, slot in system.x.slots.items():
+        for i in range(slot.size):
+            texts.setdefault(x_names[slot.start + i],
+                             f"state {i + 1} of {diagram.blocks[block].type_name} {block}")
     if timed:
         x_names.append(CLOCK_NAME)
         units[CLOCK_NAME] = "s"
-    units["cs_step"] = "s"
+        texts[CLOCK_NAME] = "diagram time, from 0 at the start of the FMU run (der(clock) = 1)"
     x0 = np.concatenate([system.x0(), [0.0] if timed else []])
     ode = ca.Function("ode", [xs, u, p], [xdot])
     out = ca.Function("out", [xs, u, p], [y])
     stem = diagram.path.stem + (f"_{diagram.variant}" if diagram.variant else "")
     description = diagram.description.splitlines()[0] if diagram.description else \
         f"Diagram {diagram.path.name}"
+    solver = diagram.settings
+    experiment = Experiment(0.0, solver.t_end if stop_time is None else stop_time,
+                            solver.rtol, solver.step)
     return FmuModelSpec(
         model_name=model_name or stem, description=description, ode=ode, output=out,
         state_names=x_names, x0=x0, input_names=u_names, u0=np.zeros(len(u_names)),
         output_names=y_names, parameter_names=p_names, p0=p_all[p_index], units=units,
-        cs_step=cs_step)
+        descriptions=texts, cs_step=solver.step if cs_step is None else cs_step,
+        experiment=experiment)
+
+
+def _meaning_from_outputs(diagram, signals: dict, states: dict, parameters: dict, units,
+                         texts) -> None:
+    """Units and descriptions of the states and parameters that a block outputs unchanged.
+
+    ``states`` and ``parameters`` map the name of a state or parameter symbol to ``(block,
+    FMI name)``.  A state gets the unit and description of its block's output that is the
+    state (``robot.q`` for ``robot.q[1]``), a parameter without a unit the unit of its
+    block's output that is the parameter (the ``value`` of a ``Constant``).
+    """
+    for (block, port), signal in signals.items():
+        for k in range(signal.numel()):
+            key = signal[k].name() if signal[k].is_symbolic() else ""
+            for table, describe in ((states, True), (parameters, False)):
+                owner, name = table.get(key, (None, None))
+                if owner != block:
+                    continue
+                if describe:
+                    texts.setdefault(name, port_description(diagram, block, port, "outputs"))
+                unit = port_unit(diagram, block, port, "outputs")
+                if unit:
+                    units.setdefault(name, unit)
 
 
 def _state_names(diagram, system: System, y, y_names: list[str], x) -> list[str]:
