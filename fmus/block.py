@@ -1,35 +1,56 @@
-"""An FMI 2.0 FMU as a diagram block: Co-Simulation stepped at a communication period, or
-Model Exchange with the FMU's continuous states integrated by the engine.
+"""An FMI 2.0 or 3.0 FMU as a diagram block: Co-Simulation stepped at a communication
+period, or Model Exchange with the FMU's continuous states integrated by the engine.
 
 Ports come from the model description (see `hrisim.fmus.ports`); the binary is driven by
-`hrisim.fmus.fmi2_io.Fmi2Instance`, which calls the ``fmi2*`` functions directly through
-ctypes with arrays allocated once per block, so a communication step costs a few
-microseconds.
+`hrisim.fmus.fmi2_io.Fmi2Instance` or `hrisim.fmus.fmi3_io.Fmi3Instance`, which call the
+FMI functions directly through ctypes with buffers allocated once per block, so a
+communication step costs a few microseconds.  Model Exchange with events is in
+`hrisim.fmus.model_exchange`.
 """
 
 from __future__ import annotations
 
 import math
 import pathlib
+import warnings
 
 import numpy as np
 
 from hrisim.core.block import OpaqueBlock, Param, ParamError, Port, Sampling
 from hrisim.core.registry import register
 
-from .fmi2_io import Fmi2Instance, FmuCallError
-from .ports import group_ports, output_feedthrough, resolve_starts, start_number
+from .fmi2_io import Fmi2Instance
+from .fmi3_io import Fmi3Instance
+from .fmi_io import FmuCallError, FmuLogWarning
+from .model_exchange import ModelExchange
+from .ports import (
+    NUMERIC_TYPES,
+    group_ports,
+    output_feedthrough,
+    port_start,
+    resolve_starts,
+    start_vector,
+    variable_size,
+)
 
 __all__ = ["Fmu", "FmuCallError", "group_ports"]
 
 
 @register
-class Fmu(OpaqueBlock):
-    """An FMI 2.0 FMU (Co-Simulation or Model Exchange).
+class Fmu(ModelExchange, OpaqueBlock):
+    """An FMI 2.0 or 3.0 FMU (Co-Simulation or Model Exchange).
 
-    Inputs: the FMU's Real input variables, grouped into vectors by name (``tau[1..3]`` or
-    ``tau1..tau3`` -> ``tau``, size 3).  Outputs: its Real output variables, grouped the same
-    way.  ``hrisim fmu check FILE`` lists them.
+    Inputs: the FMU's input variables of every numeric type, grouped into vectors by name
+    (``tau[1..3]`` or ``tau1..tau3`` -> ``tau``, size 3; an FMI 3 array is one port of its
+    size).  Outputs: its numeric output variables, grouped the same way.  ``hrisim fmu check
+    FILE`` lists them.  An input left unwired takes the variable's start value.
+
+    Integer, Enumeration and Boolean variables are carried as float signals: an input is
+    rounded to the nearest integer (halves to even) and refused outside its type's range;
+    a Boolean input is true when > 0.5; outputs are the integers as floats, Booleans 1.0
+    or 0.0.  String and Binary variables are no ports; String ones take start values, and
+    :meth:`text_outputs` reads String and Binary outputs.  FMU log messages reach the user
+    with their category and status (`hrisim.fmus.fmi_io`).
 
     Co-Simulation (``interface: cs``) samples at the communication step h (``step``).  At
     every communication instant t_k = k h, in this order:
@@ -40,7 +61,8 @@ class Fmu(OpaqueBlock):
         3. fmi2DoStep(t_k, h) advances the FMU to t_k + h, and its outputs are read and
            kept for step 1 of the next instant.
 
-    The outputs hold between instants.  There is no direct feedthrough: an input sampled at
+    The outputs hold between instants, and after the FMU asks to terminate (with a
+    warning).  There is no direct feedthrough: an input sampled at
     t_k reaches the outputs at t_k+1, exactly one communication step of delay, and an
     output y(t_k) is the FMU's value at t_k.  In a loop (plant FMU -> controller -> plant
     FMU) this is the exchange of a sampled-data loop whose input is sampled just before
@@ -48,16 +70,17 @@ class Fmu(OpaqueBlock):
 
     Model Exchange (``interface: me``): the FMU's continuous states are states of the
     diagram integrated by the engine's solver, outputs are evaluated at the solver's time
-    and state, and the feedthrough is the one the model description declares.  No
-    sampling; FMUs with event indicators or time events are not supported.  This needs
-    an engine that calls :meth:`set_state_numeric` and :meth:`derivative_numeric`.
+    and state, and the feedthrough is the one the model description declares.  Event
+    indicators are zero crossings the engine locates, time events come from
+    nextEventTime; see `hrisim.fmus.model_exchange.ModelExchange`.
 
     ``start_values`` sets start values before initialisation, by variable name or by
-    vector name (``{q: [0.1, 0.2, 0.3], m1: 4.5, 'tau[2]': 0}``, values may carry units).
+    vector name (``{q: [0.1, 0.2, 0.3], m1: 4.5, 'tau[2]': 0, label: 'text'}``, values may
+    carry units).  Scheduled Execution (FMI 3 clocks) is not supported.
     """
 
     type_name = "Fmu"
-    summary = "an FMI 2.0 FMU: co-simulation stepped every 'step', or model exchange"
+    summary = "an FMI 2.0 or 3.0 FMU: co-simulation stepped every 'step', or model exchange"
     params = {
         "path": Param(doc="the .fmu file (relative to the diagram's folder)", kind="text"),
         "start_values": Param({}, "start values by FMU variable or vector name", kind="any"),
@@ -78,9 +101,10 @@ class Fmu(OpaqueBlock):
                  param_names=None):
         """Read the FMU at ``path`` and declare the block's ports, states and sampling.
 
-        ``input_defaults`` maps input port names to default values (undriven inputs);
-        ``param_names`` maps the roles ``path``, ``start_values``, ``interface`` and ``step``
-        to the parameter names errors should cite.
+        ``input_defaults`` maps input port names to default values (undriven inputs; by
+        default the variables' start values); ``param_names`` maps the roles ``path``,
+        ``start_values``, ``interface`` and ``step`` to the parameter names errors should
+        cite.
         """
         names = {"path": "path", "start_values": "start_values", "interface": "interface",
                  "step": "step", **(param_names or {})}
@@ -92,81 +116,98 @@ class Fmu(OpaqueBlock):
             md = check_fmu(self.fmu_path)
         except FmuError as exc:
             raise ParamError(names["path"], str(exc),
-                             "give the path of an FMI 2.0 .fmu file built for this platform "
-                             "(relative paths start at the diagram's folder)") from exc
-        if md.fmiVersion != "2.0":
+                             "give the path of an FMI 2.0 or 3.0 .fmu file built for this "
+                             "platform (relative paths start at the diagram's folder)") \
+                from exc
+        if md.fmiVersion not in ("2.0", "3.0"):
             raise ParamError(names["path"], f"{self.fmu_path} is an FMI {md.fmiVersion} FMU; "
-                             "only FMI 2.0 is supported", "export the model as FMI 2.0")
+                             "only FMI 2.0 and 3.0 are supported",
+                             "export the model as FMI 2.0 or 3.0")
         self.md = md
-        kinds = {"cs": md.coSimulation, "me": md.modelExchange}
-        available = [k for k, v in kinds.items() if v is not None]
-        interface = interface or available[0]
-        if kinds[interface] is None:
-            raise ParamError(names["interface"], f"{self.fmu_path.name} has no "
-                             f"{'Co-Simulation' if interface == 'cs' else 'Model Exchange'} "
-                             "interface", f"use interface: {available[0]}")
-        self.interface = interface
-        if interface == "me" and md.numberOfEventIndicators:
-            raise ParamError(names["interface"], f"{self.fmu_path.name} has "
-                             f"{md.numberOfEventIndicators} event indicators, which Model "
-                             "Exchange in hrisim does not handle",
-                             "use interface: cs" if md.coSimulation else "")
+        self.interface = self._choose_interface(interface)
         self.step = float(np.asarray(step).reshape(-1)[0])
-        if interface == "cs" and not (math.isfinite(self.step) and self.step > 0):
+        if self.interface == "cs" and not (math.isfinite(self.step) and self.step > 0):
             raise ParamError(names["step"], f"the communication step must be positive, got "
                              f"{self.step}", "give e.g. step: 1 ms")
-        self._declare_ports(input_defaults or {})
+        self._declare_ports(input_defaults)
         self.state_variables = [d.variable.derivative for d in md.derivatives]
         self._starts = resolve_starts(md, self.fmu_path.name, start_values or {},
                                       names["start_values"])
-        if interface == "cs":
+        if self.interface == "cs":
             self.d.feedthrough = {p.name: () for p in self.output_map}
             self.d.sampling = Sampling(self.step, 0.0)
         else:
             self.d.feedthrough = output_feedthrough(md, self.input_map, self.output_map,
                                                     self.d.inputs)
-            overrides = {vr: value for vr, _, value in self._starts}
-            self.d.x0 = np.array([overrides.get(v.valueReference, start_number(v) or 0.0)
-                                  for v in self.state_variables], dtype=float)
-        self._binary: Fmi2Instance | None = None
+            starts = {v.valueReference: values for v, values in self._starts}
+            self._state_sizes = [variable_size(md, v) for v in self.state_variables]
+            parts = [np.zeros(0)]
+            for v, n in zip(self.state_variables, self._state_sizes):
+                value = starts.get(v.valueReference)
+                value = start_vector(v, n) if value is None else value
+                parts.append(np.zeros(n) if value is None else value)
+            self.d.x0 = np.concatenate(parts)
+        self._binary = None
 
-    def _declare_ports(self, defaults: dict) -> None:
+    def _choose_interface(self, interface) -> str:
+        md, names = self.md, self._param_names
+        kinds = {"cs": md.coSimulation, "me": md.modelExchange}
+        available = [k for k, v in kinds.items() if v is not None]
+        if not available:
+            raise ParamError(names["path"], f"{self.fmu_path.name} has neither a "
+                             "Co-Simulation nor a Model Exchange interface (FMI 3 Scheduled "
+                             "Execution only), which hrisim does not run",
+                             "export the model for Co-Simulation or Model Exchange")
+        interface = interface or available[0]
+        if kinds[interface] is None:
+            raise ParamError(names["interface"], f"{self.fmu_path.name} has no "
+                             f"{'Co-Simulation' if interface == 'cs' else 'Model Exchange'} "
+                             "interface", f"use interface: {available[0]}")
+        return interface
+
+    def _declare_ports(self, defaults) -> None:
         names, md = self._param_names, self.md
-        by_causality = {c: [v for v in md.modelVariables if v.causality == c]
-                        for c in ("input", "output")}
-        for causality, variables in by_causality.items():
-            for v in variables:
-                if v.type != "Real":
-                    raise ParamError(names["path"], f"{causality} '{v.name}' of "
-                                     f"{self.fmu_path.name} is {v.type}; only Real inputs and "
-                                     "outputs can be ports", "")
+        by_causality = {c: [v for v in md.modelVariables if v.causality == c
+                            and v.type in NUMERIC_TYPES] for c in ("input", "output")}
         try:
-            self.input_map = group_ports(by_causality["input"])
-            self.output_map = group_ports(by_causality["output"])
+            self.input_map = group_ports(by_causality["input"], self._size_of)
+            self.output_map = group_ports(by_causality["output"], self._size_of)
         except ValueError as exc:
             raise ParamError(names["path"], str(exc), "rename the FMU's variables") from exc
         clash = {p.name for p in self.input_map} & {p.name for p in self.output_map}
         if clash:
             raise ParamError(names["path"], f"{sorted(clash)} would be both an input and an "
                              "output port", "rename the FMU's variables")
-        self.d.inputs = {p.name: Port(p.size, p.unit, defaults.get(p.name))
+        self.d.inputs = {p.name: Port(p.size, p.unit, port_start(p) if defaults is None
+                                      else defaults.get(p.name))
                          for p in self.input_map}
         self.d.outputs = {p.name: Port(p.size, p.unit) for p in self.output_map}
+        self.text_variables = [v for v in md.modelVariables
+                               if v.causality == "output" and v.type in ("String", "Binary")]
+
+    def _size_of(self, v) -> int:
+        return variable_size(self.md, v)
 
     def state_names(self) -> list[str]:
-        return [v.name for v in self.state_variables] if self.interface == "me" else []
+        if self.interface != "me":
+            return []
+        return [name for v, n in zip(self.state_variables, self._state_sizes)
+                for name in ([v.name] if n == 1 else [f"{v.name}[{i}]" for i in
+                                                      range(1, n + 1)])]
 
     def describe(self) -> str:
         return f"{self.name} ({self.type_name}, {self.fmu_path.name}, {self.interface})"
 
     # -- the binary ----------------------------------------------------------------------------
-    def _open_binary(self) -> Fmi2Instance:
+    def _open_binary(self):
         """The binary, loaded once; the exchange arrays' slices by port."""
         if self._binary is None:
-            binary = Fmi2Instance(self.fmu_path, self.md, self.interface, self.name,
-                                  [v for p in self.input_map for v in p.variables],
-                                  [v for p in self.output_map for v in p.variables],
-                                  len(self.state_variables), self._param_names)
+            cls = Fmi2Instance if self.md.fmiVersion == "2.0" else Fmi3Instance
+            pairs = [(v, n) for p in self.input_map for v, n in zip(p.variables, p.sizes)]
+            outs = [(v, n) for p in self.output_map for v, n in zip(p.variables, p.sizes)]
+            binary = cls(self.fmu_path, self.md, self.interface, self.name, pairs, outs,
+                         int(self.d.x0.size) if self.interface == "me" else 0,
+                         self.md.numberOfEventIndicators or 0, self._param_names)
             binary.load()
             self._u_slices, start = [], 0
             for p in self.input_map:
@@ -186,32 +227,23 @@ class Fmu(OpaqueBlock):
                 binary.u[sl] = u[port]
             binary.set_inputs()
 
+    def text_outputs(self) -> dict[str, str | bytes]:
+        """The String (str) and Binary (bytes) outputs of the running instance, by name."""
+        return self._binary.read_texts(self.text_variables)
+
     # -- a run ---------------------------------------------------------------------------------
     def start(self, t0: float) -> None:
         binary = self._open_binary()
         binary.instantiate(t0, self._starts)
         if self.interface == "cs":
-            self._stepped = False
-            return
-        info = binary.settle_discrete_states()
-        if info.nextEventTimeDefined:
-            raise ParamError(self._param_names["interface"], f"FMU block '{self.name}': the "
-                             "FMU has time events, which Model Exchange in hrisim does not "
-                             "handle", "use interface: cs")
-        binary.enter_continuous_time_mode()
-        if binary.nx:
-            binary.read_states()
-            self.d.x0[:] = binary.x[:binary.nx]
-        self._state_set = False
+            self._stepped, self._ended = False, None
+        else:
+            self.start_model_exchange(t0)
 
     def output_numeric(self, t: float, u: dict) -> dict:
         if self.interface == "cs":
             return self._y_ports
-        if self._binary.nx and not self._state_set:
-            raise ParamError(self._param_names["interface"],
-                             f"FMU block '{self.name}': this simulation engine does not pass "
-                             "the states of Model Exchange FMUs to the block",
-                             "use interface: cs")
+        self.check_state_set()
         if u:
             self._set_inputs(u)
         self._binary.read_outputs()
@@ -224,21 +256,15 @@ class Fmu(OpaqueBlock):
         binary = self._binary
         if self._stepped:
             binary.y[:] = binary.y_after_step
+        if self._ended is not None:
+            return
         self._set_inputs(u)
-        binary.do_step(t, self.step)
+        self._ended = binary.do_step(t, self.step)
         self._stepped = True
-
-    # -- Model Exchange: called by the engine for opaque blocks with continuous states ---------
-    def set_state_numeric(self, t: float, x) -> None:
-        """Set the FMU's time and continuous states (before :meth:`output_numeric`)."""
-        self._binary.set_time_and_states(t, x)
-        self._state_set = True
-
-    def derivative_numeric(self, t: float, u: dict) -> np.ndarray:
-        """The state derivatives at the time and state set last, with inputs ``u``."""
-        if u:
-            self._set_inputs(u)
-        return self._binary.read_derivatives().copy()
+        if self._ended is not None:
+            warnings.warn(f"FMU block '{self.name}': the FMU asked to terminate the simulation "
+                          f"at t = {self._ended:.9g} s; its outputs hold from then on",
+                          FmuLogWarning, stacklevel=2)
 
     def stop(self) -> None:
         if self._binary is not None:

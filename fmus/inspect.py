@@ -38,7 +38,8 @@ def _read(path):
 def _platform_problem(md, names) -> str | None:
     """A message if no interface has a binary for the running platform."""
     platform = fmpy.platform if md.fmiVersion in ("1.0", "2.0") else fmpy.platform_tuple
-    ids = {i.modelIdentifier for i in (md.modelExchange, md.coSimulation) if i is not None}
+    interfaces = (md.modelExchange, md.coSimulation, getattr(md, "scheduledExecution", None))
+    ids = {i.modelIdentifier for i in interfaces if i is not None}
     if any(f"binaries/{platform}/{i}{fmpy.sharedLibraryExtension}" in names for i in ids):
         return None
     hint = "; it has sources: rebuild with `fmpy compile`" if any(

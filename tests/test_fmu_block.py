@@ -20,6 +20,7 @@ from hrisim.blocks.robot.params import load_robot
 from hrisim.fmus import cache
 from hrisim.fmus.block import FmuCallError, group_ports
 from hrisim.fmus.cli import fmu as fmu_cli
+from hrisim.fmus.fmi_io import FmuLogWarning
 from hrisim.fmus.plant import plant_fmu_spec
 
 from hrisim.core.block import ParamError
@@ -278,8 +279,10 @@ def test_errors_name_the_parameter(plant_fmu, tmp_path):
 
 def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
     d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}))
-    with pytest.raises(FmuCallError) as info:
+    with pytest.raises(FmuCallError) as info, pytest.warns(FmuLogWarning) as logged:
         d.simulate()
+    assert "FMU 'robot' [error] logStatusError: fmi2SetReal: cs_step must be positive" in \
+        str(logged[0].message)  # forwarded to the user with its status and category
     message = str(info.value)
     assert "fmi2SetReal failed with status 3 (error)" in message
     assert "cs_step must be positive, got -1" in message

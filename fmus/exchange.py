@@ -1,0 +1,113 @@
+"""Signals (float vectors) exchanged with an FMU's variables of any numeric FMI type.
+
+Block signals are float64 vectors.  Each FMI type has its own get and set functions, so a
+vector of inputs or outputs is split into one `TypedGroup` per type, with a buffer of the
+type's C representation allocated once.  Conversions, both ways:
+
+- float types (``Real``, ``Float64``, ``Float32``): the value itself (``Float32`` rounded to
+  single precision on the way in);
+- integer types (``Integer``, ``Enumeration``, ``Int8`` .. ``UInt64``): an input is rounded to
+  the nearest integer (halves to even, as `numpy.rint`) and refused when it is not finite or
+  outside the type's range; an output is the integer as a float (exact up to 2**53);
+- ``Boolean``: an input is true when it is > 0.5; an output is 1.0 (true) or 0.0 (false).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrisim.core.errors import SimulationError
+
+
+@dataclass(frozen=True)
+class FmiType:
+    """How one FMI type is stored and which functions get and set it."""
+
+    dtype: type  # the numpy type of the C representation
+    kind: str  # "float", "int" or "bool"
+    suffix: str  # fmi2Get<suffix>, fmi3Set<suffix>, ...
+
+
+FMI2_TYPES = {
+    "Real": FmiType(np.float64, "float", "Real"),
+    "Integer": FmiType(np.int32, "int", "Integer"),
+    "Enumeration": FmiType(np.int32, "int", "Integer"),
+    "Boolean": FmiType(np.int32, "bool", "Boolean"),
+}
+FMI3_TYPES = {
+    "Float64": FmiType(np.float64, "float", "Float64"),
+    "Float32": FmiType(np.float32, "float", "Float32"),
+    **{name: FmiType(getattr(np, name.lower()), "int", name)
+       for name in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")},
+    "Enumeration": FmiType(np.int64, "int", "Int64"),
+    "Boolean": FmiType(np.bool_, "bool", "Boolean"),
+}
+
+
+class TypedGroup:
+    """The elements of an exchanged vector that share one FMI type.
+
+    Parameters
+    ----------
+    type_name : str
+        The FMI type (a key of `FMI2_TYPES` or `FMI3_TYPES`).
+    fmi_type : FmiType
+        Its storage.
+    references : list of int
+        One value reference per variable (an array variable has one for all its elements).
+    positions : array of int
+        Where the group's elements sit in the exchanged vector, in the FMU's order.
+    names : list of str
+        The name of each element, for errors.
+    """
+
+    def __init__(self, type_name, fmi_type: FmiType, references, positions, names):
+        self.type_name, self.type = type_name, fmi_type
+        self.positions = np.asarray(positions, dtype=np.intp)
+        self.names = names
+        self.n_refs, self.n_values = len(references), len(self.positions)
+        self.refs = (ctypes.c_uint * max(self.n_refs, 1))(*references)
+        self.buffer = np.zeros(max(self.n_values, 1), dtype=fmi_type.dtype)
+        self.pointer = self.buffer.ctypes.data_as(
+            ctypes.POINTER(np.ctypeslib.as_ctypes_type(fmi_type.dtype)))
+        if fmi_type.kind == "int":
+            info = np.iinfo(fmi_type.dtype)
+            self.bounds = (float(info.min), float(info.max))
+
+    def store(self, values: np.ndarray) -> None:
+        """Convert ``values`` (the whole exchanged vector) into the buffer."""
+        mine = values[self.positions]
+        if self.type.kind == "float":
+            self.buffer[:self.n_values] = mine
+        elif self.type.kind == "bool":
+            self.buffer[:self.n_values] = mine > 0.5
+        else:
+            whole = np.rint(mine)
+            low, high = self.bounds
+            bad = ~((whole >= low) & (whole <= high))  # also catches NaN
+            if bad.any():
+                k = int(np.argmax(bad))
+                raise SimulationError(f"input '{self.names[k]}' = {mine[k]!r} cannot be passed "
+                                      f"as {self.type_name}: its range is {low:.0f} .. "
+                                      f"{high:.0f}")
+            self.buffer[:self.n_values] = whole
+
+    def load(self, values: np.ndarray) -> None:
+        """Copy the buffer, as floats, into its places in ``values``."""
+        values[self.positions] = self.buffer[:self.n_values]
+
+
+def typed_groups(variables, sizes, types: dict[str, FmiType]) -> list[TypedGroup]:
+    """``variables`` (with ``sizes`` elements each, laid out one after the other) by type."""
+    by_type: dict[str, tuple[list, list, list]] = {}
+    start = 0
+    for v, size in zip(variables, sizes):
+        refs, positions, names = by_type.setdefault(v.type, ([], [], []))
+        refs.append(v.valueReference)
+        positions.extend(range(start, start + size))
+        names.extend([v.name] if size == 1 else [f"{v.name}[{i + 1}]" for i in range(size)])
+        start += size
+    return [TypedGroup(name, types[name], *members) for name, members in by_type.items()]

@@ -1,0 +1,350 @@
+"""What an FMU binary of either FMI version offers the block: the common part.
+
+`FmiInstance` unzips and loads the library, instantiates and initialises it, exchanges the
+block's float vectors with variables of every numeric type (`hrisim.fmus.exchange`), and
+turns a failed call into an `FmuCallError` that quotes the FMU's log.  `Fmi2Instance` and
+`Fmi3Instance` fill in what differs between FMI 2.0 and 3.0.
+
+The FMU's log messages reach the user: ``warning``, ``discard``, ``error`` and ``fatal`` ones
+as a `FmuLogWarning` (the command line prints it), ``ok`` ones through the logger
+``hrisim.fmus`` at INFO; each reads ``FMU '<block>' [<status>] <category>: <message>``.
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import logging
+import shutil
+import tempfile
+import warnings
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrisim.core.block import ParamError
+from hrisim.core.errors import SimulationError
+
+from .exchange import typed_groups
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+_FMI_WARNING = 1
+_LOG_LINES = 20
+_EVENT_ITERATIONS = 1000
+_logger = logging.getLogger("hrisim.fmus")
+
+
+class FmuLogWarning(UserWarning):
+    """A message an FMU logged with status warning, discard, error or fatal."""
+
+
+def _status_text(status) -> str:
+    if status is None:
+        return "no instance"
+    label = STATUS[status] if 0 <= status < len(STATUS) else "illegal status"
+    return f"status {status} ({label})"
+
+
+class FmuCallError(ParamError):
+    """An FMI function returned discard, error or fatal (or could not instantiate).
+
+    The message names the block, the function and the status and quotes the FMU's last log
+    lines; ``function`` and ``status`` hold the first two.
+    """
+
+    def __init__(self, param: str, block: str, function: str, status, log: list[str],
+                 fix: str = ""):
+        lines = "".join(f"\n    {line}" for line in log) or " (the FMU logged nothing)"
+        super().__init__(param, f"FMU block '{block}': {function} failed with "
+                         f"{_status_text(status)}; FMU log:{lines}", fix)
+        self.function = function
+        self.status = status
+
+
+@dataclass
+class EventUpdate:
+    """The outcome of the event iteration (fmi2NewDiscreteStates / fmi3UpdateDiscreteStates)."""
+
+    states_changed: bool  # valuesOfContinuousStatesChanged, at any iteration
+    next_time: float | None  # nextEventTime, when defined
+
+
+def _cleanup(holder: dict, unzip_dir: str, free_instance: str) -> None:
+    """Free the instance and the library of a block that is gone, and its unzipped files."""
+    fmu = holder.get("fmu")
+    if fmu is not None:
+        if fmu.component is not None:
+            fmu._functions[free_instance](fmu.component)
+            fmu.component = None
+        try:
+            fmu.freeLibrary()
+        except Exception:  # the process may already be tearing the library down
+            pass
+    shutil.rmtree(unzip_dir, ignore_errors=True)
+
+
+class FmiInstance:
+    """The binary of one FMU block (subclassed per FMI version).
+
+    Parameters
+    ----------
+    fmu_path : pathlib.Path
+        The ``.fmu`` file.
+    md : fmpy.model_description.ModelDescription
+        Its model description.
+    interface : {"cs", "me"}
+        Co-Simulation or Model Exchange.
+    block : str
+        The block's name (instance name, and cited in errors).
+    inputs, outputs : list of (variable, size)
+        The variables exchanged as ``u`` and ``y``, in order; an array variable has
+        ``size`` elements.
+    n_states, n_indicators : int
+        Numbers of continuous states and event indicators (Model Exchange).
+    param_names : dict
+        The block parameters errors cite, by role (``path``, ``start_values``, ...).
+    """
+
+    TYPES: dict = {}
+    PREFIX = ""
+    DERIVATIVES = ""
+    DISCRETE_UPDATE = ""
+
+    def __init__(self, fmu_path, md, interface, block, inputs, outputs, n_states,
+                 n_indicators, param_names):
+        self.fmu_path, self.md, self.interface, self.block = fmu_path, md, interface, block
+        self.param_names = param_names
+        self.model_identifier = (md.coSimulation if interface == "cs"
+                                 else md.modelExchange).modelIdentifier
+        self._inputs = typed_groups([v for v, _ in inputs], [n for _, n in inputs], self.TYPES)
+        self._outputs = typed_groups([v for v, _ in outputs], [n for _, n in outputs],
+                                     self.TYPES)
+        self.nu, self.ny = sum(n for _, n in inputs), sum(n for _, n in outputs)
+        self.nx, self.nz = n_states, n_indicators
+        self.u = np.zeros(self.nu)
+        self.y = np.zeros(self.ny)
+        self.y_after_step = np.zeros(self.ny)
+        self.x, self.dx, self.g = (np.zeros(max(n, 1)) for n in (self.nx, self.nx, self.nz))
+        double_p = ctypes.POINTER(ctypes.c_double)
+        self._x_ptr, self._dx_ptr, self._g_ptr = (a.ctypes.data_as(double_p)
+                                                  for a in (self.x, self.dx, self.g))
+        self._holder: dict = {}
+        self._log: collections.deque[str] = collections.deque(maxlen=_LOG_LINES)
+        self._c = None
+
+    # -- what each FMI version provides --------------------------------------------------------
+    def _classes(self) -> tuple[type, type]:
+        """fmpy's Co-Simulation and Model Exchange classes of the FMI version."""
+        raise NotImplementedError
+
+    def _instantiate(self, fmu) -> None:
+        """Instantiate ``fmu`` with the logger of :meth:`_log_message`."""
+        raise NotImplementedError
+
+    def _enter_initialization(self, t0: float) -> None:
+        raise NotImplementedError
+
+    def _values_call(self, function: str, group) -> tuple:
+        """The arguments after the instance of fmiXGet/Set<type> for ``group``."""
+        raise NotImplementedError
+
+    def _discrete_update(self) -> tuple[bool, bool, bool, float | None]:
+        """One call of the event iteration: (more needed, terminate, states changed, next
+        event time or None)."""
+        raise NotImplementedError
+
+    def do_step(self, t: float, h: float) -> float | None:
+        """Co-Simulation: advance from ``t`` by ``h``; outputs into ``y_after_step``.
+
+        Returns None, or the time the FMU reached when it asked to terminate."""
+        raise NotImplementedError
+
+    def completed_integrator_step(self) -> bool:
+        """Tell the FMU that the step to the time and state set last was accepted; returns
+        enterEventMode (an event is due now).  Raises if the FMU asks to terminate."""
+        raise NotImplementedError
+
+    # -- loading -------------------------------------------------------------------------------
+    def load(self) -> None:
+        """Unzip the FMU and load its library (once)."""
+        if self._holder.get("fmu") is not None:
+            return
+        from fmpy import extract
+
+        unzip_dir = tempfile.mkdtemp(prefix="hrisim-fmu-")
+        weakref.finalize(self, _cleanup, self._holder, unzip_dir, f"{self.PREFIX}FreeInstance")
+        try:
+            extract(str(self.fmu_path), unzipdir=unzip_dir)
+            slave, model = self._classes()
+            fmu = (slave if self.interface == "cs" else model)(
+                guid=self.md.guid, unzipDirectory=unzip_dir,
+                modelIdentifier=self.model_identifier, instanceName=self.block)
+        except Exception as exc:  # fmpy raises bare Exceptions for unloadable libraries
+            raise ParamError(self.param_names["path"], f"FMU block '{self.block}': cannot "
+                             f"load {self.fmu_path}: {exc}", "rebuild the FMU for this "
+                             "platform") from exc
+        self._holder["fmu"] = fmu
+        self._fn = fmu._functions
+        self._prepare_groups()
+
+    def _prepare_groups(self) -> None:
+        self._setters = [(self._fn[f"{self.PREFIX}Set{g.type.suffix}"], g,
+                          self._values_call("set", g)) for g in self._inputs]
+        self._getters = [(self._fn[f"{self.PREFIX}Get{g.type.suffix}"], g,
+                          self._values_call("get", g)) for g in self._outputs]
+
+    def _log_message(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        """The logger callback: keep the line for error reports and pass it to the user."""
+        text = message.decode(errors="replace") if message else ""
+        cat = category.decode(errors="replace") if category else ""
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        line = f"[{label}] {cat}: {text}"
+        self._log.append(line)
+        if status >= _FMI_WARNING:
+            warnings.warn(f"FMU '{self.block}' {line}", FmuLogWarning, stacklevel=2)
+        else:
+            _logger.info("FMU '%s' %s", self.block, line)
+
+    # -- calls ---------------------------------------------------------------------------------
+    def fail(self, function: str, status, param: str = "path"):
+        """Raise the `FmuCallError` of a failed call, citing the block parameter ``param``."""
+        fix = {"start_values": "check the start values against 'hrisim fmu check FILE'"}.get(
+            param, "see the FMU's log above")
+        raise FmuCallError(self.param_names.get(param, param), self.block, function, status,
+                           list(self._log), fix)
+
+    def call(self, function: str, *args, param: str = "path", label: str | None = None):
+        """Call ``<prefix><function>`` on the instance; raise when it fails."""
+        status = self._fn[self.PREFIX + function](self._c, *args)
+        if status > _FMI_WARNING:
+            self.fail(label or self.PREFIX + function, status, param)
+
+    def instantiate(self, t0: float, starts) -> None:
+        """A fresh instance, set up at ``t0`` with the start values, initialised.
+
+        ``starts`` is ``[(variable, values)]`` with a float array (numbers) or a str.
+        Co-Simulation: the outputs after initialisation are read into ``y``.
+        """
+        self.load()
+        fmu = self._holder["fmu"]
+        if fmu.component is not None:  # a run that was not stopped
+            self.free()
+        self._log.clear()
+        try:
+            self._instantiate(fmu)
+        except Exception:
+            fmu.component = None
+            self.fail(f"{self.PREFIX}Instantiate", None)
+        self._c = fmu.component
+        for variable, values in starts:
+            self._set_start(variable, values)
+        self._enter_initialization(t0)
+        self.call("ExitInitializationMode", param="start_values")
+        if self.interface == "cs":
+            self.read_outputs()
+
+    def _set_start(self, variable, values) -> None:
+        if isinstance(values, str):
+            ref = (ctypes.c_uint * 1)(variable.valueReference)
+            text = (ctypes.c_char_p * 1)(values.encode())
+            self.call("SetString", ref, 1, text, *self._string_count(), param="start_values")
+            return
+        group = typed_groups([variable], [values.size], self.TYPES)[0]
+        try:
+            group.store(values)
+        except SimulationError as exc:
+            raise ParamError(self.param_names["start_values"], str(exc).replace(
+                "input", "start value", 1), "give a value in the type's range") from exc
+        self.call(f"Set{group.type.suffix}", *self._values_call("set", group),
+                  param="start_values")
+
+    def _string_count(self) -> tuple:
+        return ()
+
+    def set_inputs(self) -> None:
+        """Pass ``u`` to the FMU."""
+        u, c = self.u, self._c
+        for fn, group, args in self._setters:
+            group.store(u)
+            status = fn(c, *args)
+            if status > _FMI_WARNING:
+                self.fail(f"{self.PREFIX}Set{group.type.suffix} (inputs)", status)
+
+    def read_outputs(self, into: np.ndarray | None = None) -> None:
+        """Read the FMU's outputs into ``y`` (or ``into``)."""
+        y, c = self.y if into is None else into, self._c
+        for fn, group, args in self._getters:
+            status = fn(c, *args)
+            if status > _FMI_WARNING:
+                self.fail(f"{self.PREFIX}Get{group.type.suffix} (outputs)", status)
+            group.load(y)
+
+    def read_texts(self, variables) -> dict[str, str | bytes]:
+        """The current values of String (str) and Binary (bytes) variables, by name."""
+        out = {}
+        for v in variables:
+            ref = (ctypes.c_uint * 1)(v.valueReference)
+            if v.type == "Binary":
+                out[v.name] = self._read_binary(ref)
+                continue
+            text = (ctypes.c_char_p * 1)()
+            self.call("GetString", ref, 1, text, *self._string_count())
+            out[v.name] = (text[0] or b"").decode(errors="replace")
+        return out
+
+    def _read_binary(self, ref) -> bytes:
+        raise NotImplementedError
+
+    # -- Model Exchange ------------------------------------------------------------------------
+    def update_discrete_states(self) -> EventUpdate:
+        """The event iteration, until no new discrete states are needed."""
+        changed = False
+        for _ in range(_EVENT_ITERATIONS):
+            more, terminate, states_changed, next_time = self._discrete_update()
+            changed |= states_changed
+            if terminate:
+                self.fail(f"{self.DISCRETE_UPDATE} (the FMU asked to terminate)", 0)
+            if not more:
+                return EventUpdate(changed, next_time)
+        self.fail(f"{self.DISCRETE_UPDATE} (no fixed point after {_EVENT_ITERATIONS} "
+                  "iterations)", 0)
+
+    def enter_event_mode(self) -> None:
+        self.call("EnterEventMode")
+
+    def enter_continuous_time_mode(self) -> None:
+        self.call("EnterContinuousTimeMode")
+
+    def read_states(self) -> np.ndarray:
+        """The continuous states (a view of ``x``)."""
+        if self.nx:
+            self.call("GetContinuousStates", self._x_ptr, self.nx)
+        return self.x[:self.nx]
+
+    def set_time_and_states(self, t: float, x) -> None:
+        """Set the time and the continuous states ``x``."""
+        self.call("SetTime", t)
+        if self.nx:
+            self.x[:self.nx] = x
+            self.call("SetContinuousStates", self._x_ptr, self.nx)
+
+    def read_derivatives(self) -> np.ndarray:
+        """The state derivatives at the time, state and inputs set last (a view of ``dx``)."""
+        self.call(self.DERIVATIVES, self._dx_ptr, self.nx)
+        return self.dx[:self.nx]
+
+    def read_event_indicators(self) -> np.ndarray:
+        """The event indicators at the time, state and inputs set last (a view of ``g``)."""
+        self.call("GetEventIndicators", self._g_ptr, self.nz)
+        return self.g[:self.nz]
+
+    def free(self) -> None:
+        """Terminate and free the instance, if there is one."""
+        fmu = self._holder.get("fmu")
+        if fmu is None or fmu.component is None:
+            return
+        self._fn[f"{self.PREFIX}Terminate"](fmu.component)  # may fail after an error
+        self._fn[f"{self.PREFIX}FreeInstance"](fmu.component)
+        fmu.component = None
+        self._c = None

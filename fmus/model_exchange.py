@@ -1,0 +1,96 @@
+"""Model Exchange with events: what the engine calls on an FMU block with continuous states.
+
+Between events the engine integrates the FMU's states with its own solver, setting the
+time and states (:meth:`ModelExchange.set_state_numeric`) before it asks for outputs and
+derivatives.  Events, in the order of the FMI standard:
+
+- after initialisation, the event iteration (fmi2NewDiscreteStates or
+  fmi3UpdateDiscreteStates until no new discrete states are needed), then continuous-time
+  mode;
+- state events: the event indicators (:meth:`event_indicators_numeric`) are zero
+  crossings, located by the engine, which hands the state just past the crossing to
+  :meth:`event_numeric`;
+- time events: the engine stops at :meth:`next_event_time` (nextEventTime of the last
+  event iteration) and calls :meth:`event_numeric` there;
+- after every accepted integrator step the engine calls :meth:`completed_step_numeric`
+  (fmi2CompletedIntegratorStep / fmi3CompletedIntegratorStep); when it returns True (the
+  FMU's enterEventMode) the engine calls :meth:`event_numeric` at that point.
+
+:meth:`event_numeric` enters event mode, runs the event iteration, re-reads the
+continuous states when the FMU reports valuesOfContinuousStatesChanged, returns to
+continuous-time mode and returns the states to continue from.  An FMU that asks to
+terminate stops the run with an error that names it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hrisim.core.block import ParamError
+
+
+class ModelExchange:
+    """The Model Exchange part of the `Fmu` block (needs its ``_binary`` and
+    ``_set_inputs``)."""
+
+    def start_model_exchange(self, t0: float) -> None:
+        """After initialisation: the event iteration, then continuous-time mode."""
+        binary = self._binary
+        self._next_time = binary.update_discrete_states().next_time
+        binary.enter_continuous_time_mode()
+        if binary.nx:
+            self.d.x0[:] = binary.read_states()
+        self._state_set = False
+
+    @property
+    def n_event_indicators(self) -> int:
+        return int(self.md.numberOfEventIndicators or 0) if self.interface == "me" else 0
+
+    def check_state_set(self) -> None:
+        if self._binary.nx and not self._state_set:
+            raise ParamError(self._param_names["interface"],
+                             f"FMU block '{self.name}': this simulation engine does not pass "
+                             "the states of Model Exchange FMUs to the block",
+                             "use interface: cs")
+
+    def set_state_numeric(self, t: float, x) -> None:
+        """Set the FMU's time and continuous states (before :meth:`output_numeric`)."""
+        self._binary.set_time_and_states(t, x)
+        self._state_set = True
+
+    def derivative_numeric(self, t: float, u: dict) -> np.ndarray:
+        """The state derivatives at the time and state set last, with inputs ``u``."""
+        if u:
+            self._set_inputs(u)
+        return self._binary.read_derivatives().copy()
+
+    def event_indicators_numeric(self, t: float, u: dict) -> np.ndarray:
+        """The event indicators at the time and state set last, with inputs ``u``."""
+        if u:
+            self._set_inputs(u)
+        return self._binary.read_event_indicators().copy()
+
+    def next_event_time(self) -> float | None:
+        """The FMU's next time event (nextEventTime), or None."""
+        return self._next_time if self.interface == "me" else None
+
+    def completed_step_numeric(self, t: float, x, u: dict) -> bool:
+        """An integrator step to (t, x) was accepted; True when the FMU wants an event now."""
+        self.set_state_numeric(t, x)
+        if u:
+            self._set_inputs(u)
+        return self._binary.completed_integrator_step()
+
+    def event_numeric(self, t: float, x, u: dict) -> np.ndarray:
+        """Handle an event at (t, x) with inputs ``u``; returns the states after it."""
+        binary = self._binary
+        self.set_state_numeric(t, x)
+        if u:
+            self._set_inputs(u)
+        binary.enter_event_mode()
+        update = binary.update_discrete_states()
+        self._next_time = update.next_time
+        binary.enter_continuous_time_mode()
+        if update.states_changed and binary.nx:
+            return binary.read_states().copy()
+        return np.array(x, dtype=float)

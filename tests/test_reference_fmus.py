@@ -1,0 +1,172 @@
+"""FMUs hrisim did not make: the Modelica Reference FMUs (FMI 2.0 and 3.0, BSD-2).
+
+Co-Simulation runs are checked against each FMU's own reference output (its ``*_out.csv``,
+made by the Reference FMUs' Co-Simulation: fixed steps, forward Euler), Model Exchange runs
+against closed-form answers or an independent integration.
+"""
+
+import csv
+import io
+import os
+import zipfile
+from pathlib import Path
+
+import hrisim.fmus.block  # noqa: F401  (registers the Fmu block type)
+import numpy as np
+import pytest
+import yaml
+from fmpy import read_model_description
+
+from hrisim.core.diagram import load
+from hrisim.core.errors import DiagramError
+from hrisim.testing import make_block
+
+
+def _reference_folder() -> Path:
+    """$HRISIM_REFERENCE_FMUS, else shared/fmus/reference-fmus beside the project (or beside
+    a folder above it, for a checkout inside a folder of checkouts)."""
+    if os.environ.get("HRISIM_REFERENCE_FMUS"):
+        return Path(os.environ["HRISIM_REFERENCE_FMUS"])
+    root = Path(__file__).resolve().parents[1]
+    for folder in root.parents:
+        candidate = folder / "shared" / "fmus" / "reference-fmus"
+        if candidate.is_dir():
+            return candidate
+    return root.parent / "shared" / "fmus" / "reference-fmus"
+
+
+REFERENCE = _reference_folder()
+
+pytestmark = pytest.mark.skipif(
+    not REFERENCE.is_dir(), reason=f"the Modelica Reference FMUs are not at {REFERENCE} (set "
+    "HRISIM_REFERENCE_FMUS to their folder)")
+
+CS_CHECKED = [("fmi2", name) for name in ("BouncingBall", "Dahlquist", "Feedthrough",
+                                          "Resource", "Stair", "VanDerPol")] + \
+    [("fmi3", name) for name in ("BouncingBall", "Dahlquist", "Feedthrough", "Stair",
+                                 "StateSpace", "VanDerPol")]
+
+
+def fmu_path(version: str, name: str) -> Path:
+    return REFERENCE / version / f"{name}.fmu"
+
+
+def reference_csv(fmu: Path) -> tuple[list[str], list[list[str]]]:
+    """The header and rows of the FMU's own reference output."""
+    with zipfile.ZipFile(fmu) as zf:
+        text = zf.read(f"extra/org.fmi-standard.fmi-ls-ref/{fmu.stem}_out.csv").decode()
+    rows = list(csv.reader(io.StringIO(text)))
+    return rows[0], rows[1:]
+
+
+def write_diagram(folder: Path, fmu: Path, t_end: float, log_step: float, **block) -> Path:
+    path = folder / f"{fmu.parent.name}_{fmu.stem}.yaml"
+    path.write_text(yaml.safe_dump({
+        "blocks": {"fmu": {"type": "Fmu", "path": str(fmu), **block}},
+        "connections": [],
+        "solver": {"t_end": t_end, "log_step": log_step, **block.pop("solver", {})},
+    }))
+    return path
+
+
+def cs_step(fmu: Path, times: np.ndarray) -> float:
+    """The DefaultExperiment stepSize, or the csv's time spacing where there is none."""
+    experiment = read_model_description(str(fmu)).defaultExperiment
+    if experiment is not None and experiment.stepSize:
+        return float(experiment.stepSize)
+    return float(np.round(times[1] - times[0], 12))
+
+
+def numeric_column(cells: list[str]) -> np.ndarray | None:
+    """A csv column as floats (Booleans 1/0; arrays space-separated), None if it is text."""
+    words = [cell.split() for cell in cells]
+    try:
+        return np.array([[{"true": 1.0, "false": 0.0}.get(w, None) if w in ("true", "false")
+                          else float(w) for w in row] for row in words])
+    except ValueError:
+        return None
+
+
+# -- Co-Simulation against the shipped references ---------------------------------------------
+@pytest.mark.parametrize(("version", "name"), CS_CHECKED)
+def test_cs_matches_the_reference_output(version, name, tmp_path):
+    fmu = fmu_path(version, name)
+    header, rows = reference_csv(fmu)
+    times = np.array([float(r[0]) for r in rows])
+    step = cs_step(fmu, times)
+    result = load(write_diagram(tmp_path, fmu, float(times[-1]), step, interface="cs",
+                                step=step)).simulate()
+    at = np.searchsorted(result.time, times - 1e-9)
+    np.testing.assert_allclose(result.time[at], times, rtol=0, atol=1e-9)
+    ports = make_block("Fmu", path=str(fmu), interface="cs").d.outputs
+    compared = 0
+    for j, column in enumerate(header[1:], start=1):
+        expected = numeric_column([r[j] for r in rows])
+        if column not in ports or expected is None:
+            continue  # a column of the other FMI version's model, or text (checked below)
+        got = result[f"fmu.{column}"][at]
+        assert np.all(np.abs(got - expected) <= 1e-12 * np.maximum(1.0, np.abs(expected))), \
+            f"{column}: max error {np.max(np.abs(got - expected)):.3g}"
+        compared += 1
+    # every output port has its reference column, but FMI 3 BouncingBall's h_ft (= h)
+    assert compared == len(set(ports) - {"h_ft"})
+
+
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_cs_text_outputs_match_the_reference_exactly(version):
+    fmu = fmu_path(version, "Feedthrough")
+    header, rows = reference_csv(fmu)
+    block = make_block("Fmu", path=str(fmu), interface="cs", step=0.1)
+    texts = [v.name for v in block.text_variables]
+    assert texts == (["String_output"] if version == "fmi2"
+                     else ["String_output", "Binary_output"])
+    block.start(0.0)
+    try:
+        for k, row in enumerate(rows[:-1]):
+            values = block.text_outputs()
+            assert values["String_output"] == row[header.index("String_output")]
+            if version == "fmi3":
+                assert values["Binary_output"].hex() == row[header.index("Binary_output")]
+            block.update_numeric(0.1 * k, {p: block.d.inputs[p].default
+                                           for p in block.d.inputs})
+    finally:
+        block.stop()
+
+
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_string_start_values_reach_the_fmu(version):
+    block = make_block("Fmu", path=str(fmu_path(version, "Feedthrough")), interface="cs",
+                       step=0.1, start_values={"String_input": "from hrisim"})
+    block.start(0.0)
+    try:
+        assert block.text_outputs()["String_output"] == "from hrisim"
+    finally:
+        block.stop()
+
+
+def test_clocks_fmu_is_refused_clearly(tmp_path):
+    fmu = fmu_path("fmi3", "Clocks")
+    with pytest.raises(DiagramError) as info:
+        load(write_diagram(tmp_path, fmu, 1.0, 0.1))
+    message = str(info.value)
+    assert "fmu.path" in message and "Scheduled Execution" in message
+    assert "neither a Co-Simulation nor a Model Exchange interface" in message
+
+
+def test_roberts_cs_matches_fmpy(tmp_path):
+    """Roberts's shipped csv is BouncingBall's, so fmpy's own CS run is the reference."""
+    from fmpy import simulate_fmu
+
+    fmu = fmu_path("fmi3", "Roberts")
+    # a step exact in binary, so that fmpy's communication points (k * step) and the
+    # engine's (k / 64) are the same numbers, as the FMU's 1e-6 s internal steps need
+    step, t_end = 2.0**-6, 2.0
+    expected = simulate_fmu(str(fmu), fmi_type="CoSimulation", start_time=0.0,
+                            stop_time=t_end, step_size=step, output_interval=step)
+    result = load(write_diagram(tmp_path, fmu, t_end, step, interface="cs",
+                                step=step)).simulate()
+    at = np.searchsorted(result.time, expected["time"] - 1e-9)
+    np.testing.assert_allclose(result.time[at], expected["time"], rtol=0, atol=1e-9)
+    for i, name in enumerate(("y1", "y2", "y3")):  # grouped into the port y
+        np.testing.assert_allclose(result["fmu.y"][at, i], expected[name], rtol=1e-12,
+                                   atol=1e-12)
