@@ -119,7 +119,7 @@ class Fmu(ModelExchange, OpaqueBlock):
                              "give the path of an FMI 2.0 or 3.0 .fmu file built for this "
                              "platform (relative paths start at the diagram's folder)") \
                 from exc
-        if md.fmiVersion not in ("2.0", "3.0"):
+        if md.fmiVersion != "2.0" and not md.fmiVersion.startswith("3."):
             raise ParamError(names["path"], f"{self.fmu_path} is an FMI {md.fmiVersion} FMU; "
                              "only FMI 2.0 and 3.0 are supported",
                              "export the model as FMI 2.0 or 3.0")
@@ -153,11 +153,6 @@ class Fmu(ModelExchange, OpaqueBlock):
         md, names = self.md, self._param_names
         kinds = {"cs": md.coSimulation, "me": md.modelExchange}
         available = [k for k, v in kinds.items() if v is not None]
-        if not available:
-            raise ParamError(names["path"], f"{self.fmu_path.name} has neither a "
-                             "Co-Simulation nor a Model Exchange interface (FMI 3 Scheduled "
-                             "Execution only), which hrisim does not run",
-                             "export the model for Co-Simulation or Model Exchange")
         interface = interface or available[0]
         if kinds[interface] is None:
             raise ParamError(names["interface"], f"{self.fmu_path.name} has no "
@@ -202,7 +197,7 @@ class Fmu(ModelExchange, OpaqueBlock):
     def _open_binary(self):
         """The binary, loaded once; the exchange arrays' slices by port."""
         if self._binary is None:
-            cls = Fmi2Instance if self.md.fmiVersion == "2.0" else Fmi3Instance
+            cls = Fmi2Instance if self.md.fmiVersion == "2.0" else Fmi3Instance  # 3.x
             pairs = [(v, n) for p in self.input_map for v, n in zip(p.variables, p.sizes)]
             outs = [(v, n) for p in self.output_map for v, n in zip(p.variables, p.sizes)]
             binary = cls(self.fmu_path, self.md, self.interface, self.name, pairs, outs,

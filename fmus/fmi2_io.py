@@ -19,11 +19,6 @@ class Fmi2Instance(FmiInstance):
     DERIVATIVES = "GetDerivatives"
     DISCRETE_UPDATE = "fmi2NewDiscreteStates"
 
-    def _classes(self):
-        from fmpy.fmi2 import FMU2Model, FMU2Slave
-
-        return FMU2Slave, FMU2Model
-
     def _instantiate(self, fmu) -> None:
         import fmpy
         from fmpy.fmi2 import (

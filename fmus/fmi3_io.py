@@ -21,11 +21,6 @@ class Fmi3Instance(FmiInstance):
     DERIVATIVES = "GetContinuousStateDerivatives"
     DISCRETE_UPDATE = "fmi3UpdateDiscreteStates"
 
-    def _classes(self):
-        from fmpy.fmi3 import FMU3Model, FMU3Slave
-
-        return FMU3Slave, FMU3Model
-
     def _instantiate(self, fmu) -> None:
         def logger(env, status, category, message):
             self._log_message(status, category, message)

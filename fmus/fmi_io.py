@@ -16,7 +16,6 @@ import collections
 import ctypes
 import logging
 import shutil
-import tempfile
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -134,10 +133,6 @@ class FmiInstance:
         self._c = None
 
     # -- what each FMI version provides --------------------------------------------------------
-    def _classes(self) -> tuple[type, type]:
-        """fmpy's Co-Simulation and Model Exchange classes of the FMI version."""
-        raise NotImplementedError
-
     def _instantiate(self, fmu) -> None:
         """Instantiate ``fmu`` with the logger of :meth:`_log_message`."""
         raise NotImplementedError
@@ -167,23 +162,18 @@ class FmiInstance:
 
     # -- loading -------------------------------------------------------------------------------
     def load(self) -> None:
-        """Unzip the FMU and load its library (once)."""
+        """Unpack the FMU and load its library (once), checked before it is loaded."""
         if self._holder.get("fmu") is not None:
             return
-        from fmpy import extract
+        from .binary import load_binary
+        from .inspect import FmuError
 
-        unzip_dir = tempfile.mkdtemp(prefix="hrisim-fmu-")
-        weakref.finalize(self, _cleanup, self._holder, unzip_dir, f"{self.PREFIX}FreeInstance")
         try:
-            extract(str(self.fmu_path), unzipdir=unzip_dir)
-            slave, model = self._classes()
-            fmu = (slave if self.interface == "cs" else model)(
-                guid=self.md.guid, unzipDirectory=unzip_dir,
-                modelIdentifier=self.model_identifier, instanceName=self.block)
-        except Exception as exc:  # fmpy raises bare Exceptions for unloadable libraries
-            raise ParamError(self.param_names["path"], f"FMU block '{self.block}': cannot "
-                             f"load {self.fmu_path}: {exc}", "rebuild the FMU for this "
-                             "platform") from exc
+            fmu, unzip_dir = load_binary(self.fmu_path, self.md, self.interface, self.block)
+        except FmuError as exc:
+            raise ParamError(self.param_names["path"], f"FMU block '{self.block}': {exc}",
+                             "rebuild the FMU for this platform") from exc
+        weakref.finalize(self, _cleanup, self._holder, unzip_dir, f"{self.PREFIX}FreeInstance")
         self._holder["fmu"] = fmu
         self._fn = fmu._functions
         self._prepare_groups()
