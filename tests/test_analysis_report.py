@@ -81,7 +81,13 @@ def test_analyze_writes_report_figures_and_numbers(zeta3):
     assert "<img src='joint_step.png'" in html and "control.damp" in html
     md = (out / "report.md").read_text()
     assert "cannot show an overdamped zeta" in md
-    assert list(data["sections"]) == ["joint"]
+    assert list(data["sections"]) == ["linearization", "joint"]
+    lin = data["linearization"]
+    assert lin["dt"] == 0 and lin["operating_point"]["how"] == "initial"
+    assert set(lin["poles"][0]) == {"re", "im", "omega", "zeta"}
+    assert list(data["margins"]) == ["robot.tau"]
+    assert set(data["margins"]["robot.tau"]["channels"]["robot/tau[0]"]) >= {
+        "gain_margin_db", "phase_margin_deg", "gain_crossover_rad_s", "phase_crossover_rad_s"}
 
 
 def test_analyze_zeta3_modes_at_three_and_closed_form(zeta3):
@@ -107,8 +113,9 @@ def test_linearised_A_equals_closed_form_and_modes_at_zeta(zeta):
     # the compiled system is shared between diagrams of one structure; linearise reads the
     # tunable values through it, so bind this diagram's blocks first
     d.system.blocks, d.system.disabled = d.blocks, d.disabled
-    ss, op = linearize(d, ["robot.tau_ext"], ["robot.q"])
-    assert op.is_equilibrium
+    lin = linearize(d, ["robot.tau_ext"], ["robot.q"])
+    ss, op = lin.ss, lin.point
+    assert op.is_equilibrium and op.how == "initial" and lin.dt == 0
     M = arm_model(load_robot("planar3")).eval("M", Q_INIT)
     Kd = design(M, 18.0, zeta)
     np.testing.assert_allclose(d.blocks["pd"].Kd, Kd, atol=1e-12)

@@ -149,9 +149,9 @@ CASES = [
     Case("plot file a text file", diagram(top="plots:\n  - {signals: [i.out], file: o.txt}\n"),
          "image", "file: o.txt"),
     Case("plot file outside", diagram(top="plots:\n  - {signals: [i.out], file: ../o.png}\n"),
-         "inside the output directory", "file: ../o.png"),
+         "output directory", "file: ../o.png"),
     Case("plot file absolute", diagram(top="plots:\n  - {signals: [i.out], file: /tmp/o.png}\n"),
-         "inside the output directory", "file: /tmp/o.png"),
+         "output directory", "file: /tmp/o.png"),
     Case("plot file a number", diagram(top="plots:\n  - {signals: [i.out], file: 5}\n"),
          "file must be", "file: 5"),
     Case("plot title a list", diagram(top="plots:\n  - {signals: [i.out], title: [a]}\n"),
@@ -341,15 +341,15 @@ CASES = [
          "r: {type: PlanarArm"),
     Case("python function inputs a number", "blocks:\n  f: {type: PythonFunction, "
          "function: 'math:sin', inputs: 5, outputs: {y: 1}}\n", "inputs",
-         "f: {type: PythonFunction"),
+         "f: {type: PythonFunction", args=("--trust",)),
     Case("python function size text", "blocks:\n  f: {type: PythonFunction, "
          "function: 'math:sin', inputs: {u: x}, outputs: {y: 1}}\n", "inputs",
-         "f: {type: PythonFunction"),
+         "f: {type: PythonFunction", args=("--trust",)),
     Case("python function of no module", "blocks:\n  f: {type: PythonFunction, "
          "function: 'no_such_module_x:f', outputs: {y: 1}}\n", "cannot import",
-         "f: {type: PythonFunction"),
+         "f: {type: PythonFunction", args=("--trust",)),
     Case("python function without colon", "blocks:\n  f: {type: PythonFunction, "
-         "function: 'math', outputs: {y: 1}}\n", "function", "f: {type: PythonFunction"),
+         "function: 'math', outputs: {y: 1}}\n", "function", "f: {type: PythonFunction", args=("--trust",)),
     Case("zeta with a negative Kp", "blocks:\n  pd: {type: JointPD, Kp: -1, zeta: 1, "
          "q_design: [0, 0, 0]}\n", "positive definite", "pd: {type: JointPD"),
     Case("zeta with an asymmetric Kp", "blocks:\n  pd: {type: JointPD, Kp: [[1, 2, 0], "

@@ -20,6 +20,7 @@ from hrisim.blocks.robot.params import load_robot
 from hrisim.fmus import cache
 from hrisim.fmus.block import FmuCallError, group_ports
 from hrisim.fmus.cli import fmu as fmu_cli
+from hrisim.fmus.fmi_io import FmuLogWarning
 from hrisim.fmus.plant import plant_fmu_spec
 
 from hrisim.core.block import ParamError
@@ -256,7 +257,7 @@ def test_port_grouping():
 def test_errors_name_the_parameter(plant_fmu, tmp_path):
     def problem(**robot):
         with pytest.raises(DiagramError) as info:
-            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot))
+            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot), trust=True)
         return str(info.value)
 
     text = tmp_path / "notes.fmu"
@@ -277,9 +278,11 @@ def test_errors_name_the_parameter(plant_fmu, tmp_path):
 
 
 def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}))
-    with pytest.raises(FmuCallError) as info:
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}), trust=True)
+    with pytest.raises(FmuCallError) as info, pytest.warns(FmuLogWarning) as logged:
         d.simulate()
+    assert "FMU 'robot' [error] logStatusError: fmi2SetReal: cs_step must be positive" in \
+        str(logged[0].message)  # forwarded to the user with its status and category
     message = str(info.value)
     assert "fmi2SetReal failed with status 3 (error)" in message
     assert "cs_step must be positive, got -1" in message
@@ -287,7 +290,8 @@ def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
 
 
 def test_start_values_change_the_run(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}))
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}),
+             trust=True)
     result = d.simulate(t_end=0.05)
     assert result["robot.q"][0].tolist() == [math.radians(10), 0.0, 0.0]
     assert np.all(result["robot.q"][1:, 0] < math.radians(10))  # PD pulls it towards 0
@@ -327,7 +331,7 @@ def test_cache_is_deterministic(tmp_path, monkeypatch):
     assert again == first and again.stat().st_mtime_ns == stamp
     assert first.name.startswith("planar3_plant-")
     assert cache.cache_path(plant_fmu_spec(ROBOT, 0.6, Q0, 0.0), tmp_path) != first
-    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name, f"{first.name}.sha256"]
     monkeypatch.setenv("HRISIM_CACHE", str(tmp_path / "root"))
     assert cache.default_cache_dir() == tmp_path / "root" / "fmus"
     monkeypatch.delenv("HRISIM_CACHE")

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from hrisim.core.outputs import output_path
 
 __all__ = ["Context", "Section", "fmt", "matrix_text", "state_indices"]
 
@@ -80,6 +81,8 @@ class Context:
     out: Path
     simulate: bool = True
     diagram: object = None
+    at_time: float | None = None  # --at-time: linearise at the state at this time
+    loop: str | None = None  # --loop: where the loop is opened
 
     def __post_init__(self):
         self.path = Path(self.path)
@@ -114,36 +117,40 @@ class Context:
 
         self.out.mkdir(parents=True, exist_ok=True)
         fig.tight_layout()
-        fig.savefig(self.out / name)
+        fig.savefig(output_path(self.out, name))
         pyplot.close(fig)
         section.figure(name, caption)
 
     def linearize(self, diagram, inputs, outputs, equilibrium=False):
-        """``hrisim.core.linearize.linearize`` with its warnings collected, not printed."""
+        """``hrisim.core.linearize.linearize``: (model, operating point, notes on the point).
+
+        The closed forms of the sections are continuous: a sampled diagram is linearised here
+        with its holds taken as wires (its continuous design), and the notes say so."""
         from hrisim.core.linearize import linearize
 
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ss, op = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
-        return ss, op, [str(w.message) for w in caught]
+        sampled = bool(diagram.system.z.size)
+        lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
+                        holds="continuous" if sampled else "sampled")
+        notes = list(lin.point.notes)
+        if sampled:
+            notes.append("the diagram's zero-order holds are taken as wires here: this is the "
+                         "continuous design; the sampled loop is in 'The linearised diagram'")
+        return lin.ss, lin.point, notes
 
     def linearize_at_rest(self, diagram, inputs, outputs):
         """Linearise at the initial state; if that is not an equilibrium, at the equilibrium
         Newton's method finds from it, when it finds one (otherwise at the initial state)."""
-        ss, op, warns = self.linearize(diagram, inputs, outputs)
+        ss, op, notes = self.linearize(diagram, inputs, outputs)
         if op.is_equilibrium:
-            return ss, op, warns
-        try:
-            ss_eq, op_eq, more = self.linearize(diagram, inputs, outputs, equilibrium=True)
-        except (ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
-            return ss, op, warns + [f"no equilibrium found from the initial state ({exc}); "
-                                    "linearised at the initial state"]
-        if op_eq.is_equilibrium and np.all(np.isfinite(op_eq.x)):
-            return ss_eq, op_eq, [f"the initial state is not an equilibrium (|xdot| = "
-                                  f"{op.xdot_norm:.3g}); linearised at the equilibrium found "
-                                  "from it"]
-        return ss, op, warns + ["no equilibrium found from the initial state; linearised at "
-                                "the initial state"]
+            return ss, op, notes
+        ss_eq, op_eq, more = self.linearize(diagram, inputs, outputs, equilibrium=True)
+        if op_eq.is_equilibrium:
+            return ss_eq, op_eq, more + [f"the initial state is not an equilibrium (|xdot| = "
+                                         f"{op.xdot_norm:.3g}); linearised at the equilibrium "
+                                         "found from it"]
+        return ss, op, notes + more + [f"no equilibrium found from the initial state; "
+                                       f"linearised at the initial state, |xdot| = "
+                                       f"{op.xdot_norm:.3g} (not an equilibrium)"]
 
     def driven(self, block: str, port: str, diagram=None) -> bool:
         """Whether an input port is wired (not left at its default)."""

@@ -13,6 +13,7 @@ from pathlib import Path, PurePosixPath, PureWindowsPath
 import numpy as np
 
 from .errors import DiagramError, Problem
+from .outputs import output_name_problem, output_path
 from .units import UnitError, parse
 from .wiring import Endpoint, parse_signal
 from .yamlio import line_of
@@ -91,6 +92,8 @@ def _plot_problems(diagram, spec: dict):
         yield "signals", "signals must be a list", "e.g. signals: [robot.q]"
         return
     for name in signals:
+        if diagram.left_out(name):
+            continue
         try:
             end = parse_signal(name) if isinstance(name, str) else parse_signal(repr(name))
             block, port = diagram.resolve_signal(f"{end.block}.{end.port}")
@@ -104,12 +107,11 @@ def _file_problems(name):
     if not isinstance(name, str) or not name.strip():
         yield "file", "file must be a file name", fix
         return
-    path = PurePosixPath(name)
-    if path.is_absolute() or PureWindowsPath(name).is_absolute() or ".." in path.parts or \
-            ".." in PureWindowsPath(name).parts:
-        yield "file", f"'{name}' must stay inside the output directory", \
-            "give a relative file name without '..', e.g. angles.png"
-    elif path.suffix.lower().lstrip(".") not in IMAGE_FORMATS or not path.stem:
+    outside = output_name_problem(name) or output_name_problem(PureWindowsPath(name))
+    if outside:
+        yield "file", outside, "give a relative file name without '..', e.g. angles.png"
+    elif PurePosixPath(name).suffix.lower().lstrip(".") not in IMAGE_FORMATS or \
+            not PurePosixPath(name).stem:
         yield "file", f"'{name}' is not an image file name", fix
 
 
@@ -135,8 +137,7 @@ def draw_plots(result, out_dir: Path) -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
         fig.tight_layout()
-        path = out_dir / plot_file(spec, i)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = output_path(out_dir, plot_file(spec, i))
         fig.savefig(path)
         plt.close(fig)
         written.append(path)
