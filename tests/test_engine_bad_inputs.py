@@ -349,7 +349,8 @@ CASES = [
          "function: 'no_such_module_x:f', outputs: {y: 1}}\n", "cannot import",
          "f: {type: PythonFunction", args=("--trust",)),
     Case("python function without colon", "blocks:\n  f: {type: PythonFunction, "
-         "function: 'math', outputs: {y: 1}}\n", "function", "f: {type: PythonFunction", args=("--trust",)),
+         "function: 'math', outputs: {y: 1}}\n", "function", "f: {type: PythonFunction",
+         args=("--trust",)),
     Case("zeta with a negative Kp", "blocks:\n  pd: {type: JointPD, Kp: -1, zeta: 1, "
          "q_design: [0, 0, 0]}\n", "positive definite", "pd: {type: JointPD"),
     Case("zeta with an asymmetric Kp", "blocks:\n  pd: {type: JointPD, Kp: [[1, 2, 0], "
@@ -450,3 +451,72 @@ def test_unusual_gains_are_warned_about(spec, param, problem, tmp_path):
     with pytest.warns(UserWarning, match=rf"law\.{param} .*{problem}"):
         loaded = read_diagram(path)
     assert "law" in loaded.blocks and not loaded.problems
+
+
+# -- limits and what the checks let through --------------------------------------------------
+def test_the_file_size_limit_is_configurable(tmp_path, monkeypatch):
+    from hrisim.core.yamlio import YamlInputError, load_yaml
+
+    path = tmp_path / "d.yaml"
+    path.write_text(diagram() + "# " + "x" * 20_000 + "\n")
+    assert load_yaml(path)["blocks"]["g"]["k"] == 2  # 20 kB: well inside 10 MB
+    monkeypatch.setenv("HRISIM_MAX_FILE_MB", "0.01")
+    with pytest.raises(YamlInputError, match="more than the limit of 0.01 MB") as info:
+        load_yaml(path)
+    assert "HRISIM_MAX_FILE_MB" in info.value.fix
+
+
+def test_a_large_file_without_aliases_is_not_refused(tmp_path):
+    """200,000 values written out are far more than the alias limit, and are all read."""
+    from hrisim.core.yamlio import MAX_ALIAS_NODES, load_yaml
+
+    path = tmp_path / "big.yaml"
+    path.write_text("value: [" + ", ".join(["1.5"] * (2 * MAX_ALIAS_NODES)) + "]\n")
+    assert load_yaml(path)["value"] == [1.5] * (2 * MAX_ALIAS_NODES)
+
+
+def test_aliases_below_the_limit_are_read(tmp_path):
+    from hrisim.core.yamlio import load_yaml
+
+    path = tmp_path / "a.yaml"
+    path.write_text("gains: &g [1, 2, 3]\nsame: *g\nrows: [*g, *g]\n")
+    data = load_yaml(path)
+    assert data["same"] == data["rows"][1] == [1, 2, 3]
+    assert data.lines["rows"] == 3
+    assert data["rows"].lines == [1, 1]  # an alias reports the line of its anchor
+
+
+def test_plot_image_formats_are_ones_matplotlib_writes():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from hrisim.core.plotting import IMAGE_FORMATS
+
+    assert set(IMAGE_FORMATS) <= set(FigureCanvasBase.get_supported_filetypes())
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels")
+def test_plot_slices_select_the_elements_drawn(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hrisim.core.diagram import load
+    from hrisim.core.plotting import draw_plots
+
+    path = tmp_path / "d.yaml"
+    path.write_text(diagram(top="plots:\n  - {title: first, signals: ['i.out[0]', 'c.y[1:3]']}\n"))
+    result = load(path).simulate(progress=False)
+    drawn = []
+    original = plt.Axes.plot
+    try:
+        plt.Axes.plot = lambda ax, x, y, **kw: drawn.append((kw["label"], y[-1]))
+        draw_plots(result, tmp_path)
+    finally:
+        plt.Axes.plot = original
+    # i.out = 2 c.y t, so i.out[0] at t = 0.1 s is 0.2; c.y[1:3] is [2, 3]
+    assert [label for label, _ in drawn] == ["i.out[0]", "c.y[1]", "c.y[2]"]
+    assert [value for _, value in drawn] == pytest.approx([0.2, 2.0, 3.0], abs=1e-9)
