@@ -50,6 +50,8 @@ scalars = st.one_of(
     st.none(), st.booleans(), st.integers(-5, 5), st.integers(),
     st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(TEXTS),
     st.text(max_size=12))
+keys = st.one_of(st.booleans(), st.integers(), st.floats(), st.sampled_from(TEXTS),
+                st.text(max_size=12))
 values = st.recursive(scalars, lambda inner: st.one_of(
     st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6) | st.sampled_from(TEXTS),
                                                  inner, max_size=3)), max_leaves=10)
@@ -90,8 +92,7 @@ def mutated(draw):
             elif isinstance(node, dict):
                 value = node.pop(key)
                 if kind == "rename":
-                    node[draw(scalars.filter(lambda k: k is not None) | st.sampled_from(TEXTS))] \
-                        = value
+                    node[draw(keys)] = value
             else:
                 node.pop(key)
         elif isinstance(data.get("connections"), list):
