@@ -65,7 +65,7 @@ CASES = [
          "could not determine a constructor", "description2"),
     Case("alias bomb", "description: [&a [x, x, x, x, x, x, x, x, x, x], " + ", ".join(
         f"&{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 10)}]" for i in range(9)) + "]\n"
-        + BLOCKS, "aliases expand to more than", "description"),
+        + diagram().split("\n", 1)[1], "aliases expand to more than", "description"),
     Case("deep list nesting", "description: " + "[" * 10000 + "]" * 10000 + "\n" + BLOCKS,
          "nest", None),
     Case("deep mapping nesting", "description: " + "{a: " * 5000 + "1" + "}" * 5000 + "\n",
