@@ -31,20 +31,13 @@ class Fmu(OpaqueBlock):
     ``tau1..tau3`` -> ``tau``, size 3).  Outputs: its Real output variables, grouped the same
     way.  ``hrisim fmu check FILE`` lists them.
 
-    Co-Simulation (``interface: cs``) samples at the communication step h (``step``).  At
-    every communication instant t_k = k h, in this order:
-
-        1. the outputs become the values read after the previous step, i.e. the FMU's
-           values at t_k (at t_0: the values after initialisation);
-        2. the inputs are set to their values just before the instant, u(t_k-);
-        3. fmi2DoStep(t_k, h) advances the FMU to t_k + h, and its outputs are read and
-           kept for step 1 of the next instant.
-
-    The outputs hold between instants.  There is no direct feedthrough: an input sampled at
-    t_k reaches the outputs at t_k+1, exactly one communication step of delay, and an
-    output y(t_k) is the FMU's value at t_k.  In a loop (plant FMU -> controller -> plant
-    FMU) this is the exchange of a sampled-data loop whose input is sampled just before
-    each instant: the input applied over [t_k, t_k+1) was computed from y(t_k-1).
+    Co-Simulation (``interface: cs``) communicates every step h (``step``) at t_k = k h.
+    When, and in which order, the FMUs of a diagram read outputs, set inputs and step is
+    decided by the co-simulation master (`hrisim.fmus.master`, Jacobi by default): at each
+    point the outputs y(t_k) are read, the inputs u(t_k) set from their drivers, then
+    fmi2DoStep(t_k, h) advances the FMU to t_k + h with u held.  The outputs hold between
+    points.  The feedthrough is the one the model description declares: an output that
+    depends directly on an input is read again once that input is set at the point.
 
     Model Exchange (``interface: me``): the FMU's continuous states are states of the
     diagram integrated by the engine's solver, outputs are evaluated at the solver's time
@@ -119,12 +112,11 @@ class Fmu(OpaqueBlock):
         self.state_variables = [d.variable.derivative for d in md.derivatives]
         self._starts = resolve_starts(md, self.fmu_path.name, start_values or {},
                                       names["start_values"])
+        self.d.feedthrough = output_feedthrough(md, self.input_map, self.output_map,
+                                                self.d.inputs)
         if interface == "cs":
-            self.d.feedthrough = {p.name: () for p in self.output_map}
             self.d.sampling = Sampling(self.step, 0.0)
         else:
-            self.d.feedthrough = output_feedthrough(md, self.input_map, self.output_map,
-                                                    self.d.inputs)
             overrides = {vr: value for vr, _, value in self._starts}
             self.d.x0 = np.array([overrides.get(v.valueReference, start_number(v) or 0.0)
                                   for v in self.state_variables], dtype=float)
@@ -172,10 +164,11 @@ class Fmu(OpaqueBlock):
             for p in self.input_map:
                 self._u_slices.append((p.name, slice(start, start + p.size)))
                 start += p.size
-            self._y_ports, start = {}, 0
+            self._y_slices, start = {}, 0
             for p in self.output_map:
-                self._y_ports[p.name] = binary.y[start:start + p.size]
+                self._y_slices[p.name] = slice(start, start + p.size)
                 start += p.size
+            self._y_ports = {name: binary.y[sl] for name, sl in self._y_slices.items()}
             self._binary = binary
         return self._binary
 
@@ -191,7 +184,6 @@ class Fmu(OpaqueBlock):
         binary = self._open_binary()
         binary.instantiate(t0, self._starts)
         if self.interface == "cs":
-            self._stepped = False
             return
         info = binary.settle_discrete_states()
         if info.nextEventTimeDefined:
@@ -217,16 +209,22 @@ class Fmu(OpaqueBlock):
         self._binary.read_outputs()
         return self._y_ports
 
-    def update_numeric(self, t: float, u: dict) -> None:
-        """One communication step (co-simulation): see the class docstring for the order."""
-        if self.interface != "cs":
-            return
-        binary = self._binary
-        if self._stepped:
-            binary.y[:] = binary.y_after_step
+    # -- Co-Simulation: called by the master -------------------------------------------------
+    def read_outputs(self) -> None:
+        """Read the outputs at the current point; they are the block's until the next read."""
+        self._binary.read_outputs()
+
+    def set_inputs(self, u: dict) -> None:
+        """Set the inputs (by port) that the next step holds."""
         self._set_inputs(u)
-        binary.do_step(t, self.step)
-        self._stepped = True
+
+    def do_step(self, t: float) -> None:
+        """fmi2DoStep from the communication point ``t`` to ``t + step``."""
+        self._binary.do_step(t, self.step)
+
+    def outputs_after_step(self) -> dict:
+        """The outputs at the end of the last step, by port (not yet the block's outputs)."""
+        return {name: self._binary.y_after_step[sl] for name, sl in self._y_slices.items()}
 
     # -- Model Exchange: called by the engine for opaque blocks with continuous states ---------
     def set_state_numeric(self, t: float, x) -> None:

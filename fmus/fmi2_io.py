@@ -11,7 +11,6 @@ from __future__ import annotations
 import collections
 import ctypes
 import shutil
-import tempfile
 import weakref
 
 import numpy as np
@@ -114,27 +113,22 @@ class Fmi2Instance:
         if self._holder.get("fmu") is not None:
             return
         import fmpy
-        from fmpy import extract
         from fmpy.fmi2 import (
-            FMU2Model,
-            FMU2Slave,
             fmi2CallbackAllocateMemoryTYPE,
             fmi2CallbackFreeMemoryTYPE,
             fmi2CallbackFunctions,
             fmi2CallbackLoggerTYPE,
         )
 
-        unzip_dir = tempfile.mkdtemp(prefix="hrisim-fmu-")
-        weakref.finalize(self, _cleanup, self._holder, unzip_dir)
+        from .binary import load_binary
+        from .inspect import FmuError
+
         try:
-            extract(str(self.fmu_path), unzipdir=unzip_dir)
-            cls = FMU2Slave if self.interface == "cs" else FMU2Model
-            fmu = cls(guid=self.md.guid, unzipDirectory=unzip_dir,
-                      modelIdentifier=self.model_identifier, instanceName=self.block)
-        except Exception as exc:  # fmpy raises bare Exceptions for unloadable libraries
-            raise ParamError(self.param_names["path"], f"FMU block '{self.block}': cannot "
-                             f"load {self.fmu_path}: {exc}", "rebuild the FMU for this "
-                             "platform") from exc
+            fmu, unzip_dir = load_binary(self.fmu_path, self.md, self.interface, self.block)
+        except FmuError as exc:
+            raise ParamError(self.param_names["path"], f"FMU block '{self.block}': {exc}",
+                             "rebuild the FMU for this platform") from exc
+        weakref.finalize(self, _cleanup, self._holder, unzip_dir)
         self._holder["fmu"] = fmu
         log = self._log
 

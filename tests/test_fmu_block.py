@@ -75,12 +75,13 @@ def fmu_diagram(folder, fmu_path, **robot):
     })
 
 
-def sampled_reference(folder, hold_input=True) -> Path:
-    """joint_pd with the native plant and the Co-Simulation order of exchange at 1 kHz.
+def sampled_reference(folder) -> Path:
+    """joint_pd with the native plant and the exchange of a Co-Simulation plant at 1 kHz.
 
-    q and qdot go through zero-order holds (the FMU's held outputs y(t_k)); with
-    ``hold_input`` the plant's torque goes through one too (the FMU's input, sampled just
-    before each instant), which is the one step of delay of the co-simulated loop.
+    At each point t_k the master reads q(t_k) and qdot(t_k) from the plant FMU; the native
+    controller, evaluated with them, gives tau(t_k), which the FMU holds over its step to
+    t_k+1.  That is the native plant with q and qdot through 1 kHz zero-order holds: the
+    torque computed from the held values is then constant over each step anyway.
     """
     data = yaml.safe_load(JOINT_PD.read_text())
     for block in data["blocks"].values():
@@ -89,20 +90,13 @@ def sampled_reference(folder, hold_input=True) -> Path:
     q0 = load(JOINT_PD, "tuned").blocks["robot"].p["q0"].tolist()
     data["blocks"]["zq"] = {"type": "ZeroOrderHold", "period": "1 ms", "initial": q0}
     data["blocks"]["zqd"] = {"type": "ZeroOrderHold", "period": "1 ms", "initial": 0.0}
-    data["blocks"]["ztau"] = {"type": "ZeroOrderHold", "period": "1 ms"}
     measured = {"robot.q": "zq.out", "robot.qdot": "zqd.out"}
     wires = ["robot.q -> zq.in", "robot.qdot -> zqd.in"]
     for text in data["connections"]:
         src, dst = (s.strip() for s in text.split("->"))
-        src = measured.get(src, src)
-        if hold_input and dst == "robot.tau":
-            wires.append(f"{src} -> ztau.in")
-            src = "ztau.out"
-        wires.append(f"{src} -> {dst}")
+        wires.append(f"{measured.get(src, src)} -> {dst}")
     data["connections"] = wires
-    if not hold_input:
-        del data["blocks"]["ztau"]
-    return write_diagram(folder, f"reference_{'held' if hold_input else 'zoh'}.yaml", data)
+    return write_diagram(folder, "reference_zoh.yaml", data)
 
 
 # -- the engine calls that Model Exchange needs ------------------------------------------------
@@ -170,14 +164,11 @@ def test_cs_plant_matches_native_with_the_same_exchange(tmp_path):
     assert error < 1e-6
     assert np.allclose(q_fmu[0], Q0) and np.max(np.abs(q_fmu[-1])) < 1e-3
     continuous = load(JOINT_PD, "tuned").simulate(settings=tight, log=["robot.q"])
-    measured_only = load(sampled_reference(tmp_path, hold_input=False), "tuned").simulate(
-        settings=tight, log=["robot.q"])
+    from_continuous = np.max(np.abs(continuous["robot.q"] - q_fmu))
     print(f"\nCS plant at 1 ms, joint_pd tuned, 10 s: max |q_fmu - q_ref| = {error:.2e} rad "
-          "(native, q, qdot and tau held at 1 kHz)")
-    print(f"  against the continuous-time run: "
-          f"{np.max(np.abs(continuous['robot.q'] - q_fmu)):.2e} rad")
-    print(f"  against native with only q, qdot held: "
-          f"{np.max(np.abs(measured_only['robot.q'] - q_fmu)):.2e} rad")
+          f"(native, q and qdot held at 1 kHz); against the continuous-time run: "
+          f"{from_continuous:.2e} rad")
+    assert from_continuous < 1e-3  # a hold of 1 ms: on average 0.5 ms of delay
 
 
 def test_me_plant_matches_native():
@@ -225,22 +216,28 @@ def test_plant_fmu_is_reused_for_other_initial_states(fmu_cache):
 
 
 # -- the Fmu block on its own ------------------------------------------------------------------
-def test_cs_order_of_exchange(plant_fmu, tmp_path):
-    """y(t_k) is published at t_k, the input sampled at t_k shows at t_k+1."""
+def test_cs_block_reads_sets_and_steps(plant_fmu):
+    """The block does I/O and steps only: its outputs change when they are read, and an
+    input set at t_k acts over the step to t_k+1 (a push from rest: qdot = h M(0)^-1 tau)."""
     block = make_block("Fmu", path=str(plant_fmu), step="10 ms",
                        start_values={"q": [0.0, 0.0, 0.0], "g": 0.0, "friction": 0.0})
     assert block.d.feedthrough == {k: () for k in block.d.outputs}
     assert block.sampling.period == pytest.approx(0.01)
-    push = {"tau": np.array([1.0, 0.0, 0.0]), "tau_ext": np.zeros(3)}
+    push = np.array([1.0, 0.0, 0.0])
     block.start(0.0)
     try:
-        assert np.all(block.output_numeric(0.0, push)["qdot"] == 0.0)
-        block.update_numeric(0.0, push)  # publishes y(0), steps to 0.01 s with the push
-        assert np.all(block.output_numeric(0.0, push)["qdot"] == 0.0)
-        block.update_numeric(0.01, push)  # publishes y(0.01)
-        assert block.output_numeric(0.01, push)["qdot"][0] > 0
+        assert np.all(block.output_numeric(0.0, {})["qdot"] == 0.0)
+        block.set_inputs({"tau": push, "tau_ext": np.zeros(3)})
+        block.do_step(0.0)
+        assert np.all(block.output_numeric(0.01, {})["qdot"] == 0.0)  # held until read
+        block.read_outputs()
+        qdot = block.output_numeric(0.01, {})["qdot"].copy()
     finally:
         block.stop()
+    weightless = ROBOT.vector().copy()
+    weightless[ROBOT.theta_names().index("g")] = 0.0
+    qddot = arm_model(ROBOT).function("fd")(np.zeros(3), np.zeros(3), push, weightless)
+    np.testing.assert_allclose(qdot, 0.01 * np.asarray(qddot).reshape(-1), rtol=1e-3)
 
 
 def test_port_grouping():

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import cli_env
+from conftest import cli_env, hrisim_cli
 from fmpy import read_model_description
 from hrisim.blocks.robot.params import load_robot
 from hrisim.fmus import binary, cache
@@ -182,3 +182,19 @@ def test_stale_unpacked_fmus_are_removed(tmp_dirs, plant_fmu):
     finally:
         fmu.freeLibrary()
         shutil.rmtree(directory)
+
+
+def test_run_with_an_unloadable_library_ends_cleanly(unloadable, tmp_path, tmp_dirs,
+                                                     monkeypatch):
+    """The failure used to leave the process in fmpy's binaries folder: the manifest of the
+    failed run then went there, or the run ended in a traceback."""
+    diagram(tmp_path, unloadable)
+    monkeypatch.chdir(tmp_path)
+    result = hrisim_cli("run", "plant.yaml", "--out", "out")
+    assert result.exit_code == 1
+    assert "FMU block 'robot': " in result.output
+    assert "cannot load binaries/linux64/planar3_plant.so: libq.so.6: cannot open shared " \
+        "object file" in result.output
+    assert os.getcwd() == str(tmp_path)
+    assert not list(tmp_dirs.iterdir())
+    assert any(p.name.startswith("out") for p in tmp_path.iterdir())  # the failed run's record

@@ -9,6 +9,8 @@ from .units import UnitError, parse
 
 METHODS = ("auto", "cvodes", "casadi-rk4", "scipy", "rk4", "euler")
 SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+MASTERS = ("jacobi", "gauss-seidel")
+CHOICES = {"method": METHODS, "scipy_method": SCIPY_METHODS, "master": MASTERS}
 
 
 @dataclass
@@ -18,6 +20,8 @@ class SolverSettings:
     ``method``: ``auto`` (the fastest accurate mode for the diagram), ``cvodes`` (CasADi's
     variable-step integrator), ``casadi-rk4`` (fixed-step RK4 run entirely inside CasADi),
     ``scipy`` (``solve_ivp`` with ``scipy_method``), ``rk4`` or ``euler`` (fixed step ``step``).
+    ``master``: how Co-Simulation FMUs exchange, ``jacobi`` or ``gauss-seidel`` (see
+    :mod:`hrisim.fmus.master`).
     """
 
     method: str = "auto"
@@ -27,6 +31,7 @@ class SolverSettings:
     step: float = 1e-3
     t_end: float = 10.0
     log_step: float = 1e-3
+    master: str = "jacobi"
 
     @classmethod
     def from_mapping(cls, values: dict, file: str = "<diagram>", lines=None) -> SolverSettings:
@@ -38,8 +43,8 @@ class SolverSettings:
                 problems.append(Problem(file, line, f"solver.{key}", f"unknown key '{key}'",
                                         did_you_mean(key, [f.name for f in fields(cls)])))
                 continue
-            if key in ("method", "scipy_method"):
-                choices = METHODS if key == "method" else SCIPY_METHODS
+            if key in CHOICES:
+                choices = CHOICES[key]
                 if value not in choices:
                     problems.append(Problem(file, line, f"solver.{key}",
                                             f"'{value}' is not a {key}",

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from hrisim.fmus.master import CoSimulationMaster
+
 from .block import OpaqueBlock
 from .clock import Clock
 from .errors import DiagramError, Problem, SimulationError
@@ -75,9 +77,10 @@ class Run:
             name: FastFunction(f) for name, f in system.opaque_inputs.items()})
         # Opaque blocks with continuous states (an FMU in Model Exchange) get their part of x.
         self.stateful = [n for n in system.opaque if system.blocks[n].d.x0.size]
-        self.feeds_through = {n: any(system.blocks[n].feeds(o)
-                                     for o in system.blocks[n].d.outputs)
-                              for n in system.opaque}
+        self.master = CoSimulationMaster(system, settings.master)
+        self.feeds_through = {n: n not in self.master and any(
+            system.blocks[n].feeds(o) for o in system.blocks[n].d.outputs)
+                              for n in system.opaque}  # CS FMUs hold between points
 
     # -- the tick grid ------------------------------------------------------------------------
     def _setup_clock(self) -> None:
@@ -161,10 +164,12 @@ class Run:
             e = self._opaque_e(t, x, z, e.copy())  # the values just before the instant
         if not due:
             return z, e
+        e = self.master.communicate(t, due, e, lambda name, ev: self._inputs(name, t, x, z, ev),
+                                    lambda ev: self._opaque_e(t, x, z, ev))
         znext = self.f_znext(t, x, z, self.p, e) if z.size else z
         stepped = [(name, self._inputs(name, t, x, z, e)) for name in due
                    if isinstance(self.sys.blocks[name], OpaqueBlock)
-                   and name not in self.sys.disabled]
+                   and name not in self.sys.disabled and name not in self.master]
         z = z.copy()
         for name in due:
             if name in self.sys.z.slots:
