@@ -108,7 +108,7 @@ def jacobi_master(plant: Path, ctrl: Path, folder: Path, every: int = 10) -> np.
 def test_two_fmu_loop_exchanges_as_a_jacobi_master(fmus, tmp_path):
     plant, ctrl = fmus
     reference = jacobi_master(plant, ctrl, tmp_path)
-    result = load(loop_diagram(tmp_path, plant, ctrl)).simulate(log=["plant.q"])
+    result = load(loop_diagram(tmp_path, plant, ctrl), trust=True).simulate(log=["plant.q"])
     assert result.time.shape == (1001,)
     error = np.abs(result["plant.q"] - reference).max()
     native = load(DIAGRAMS / "joint_pd.yaml", "tuned").simulate(settings=SolverSettings(
@@ -128,8 +128,10 @@ def sine_and_integrator(tmp_path_factory):
     diagrams; each integrates with RK4 at 1 ms, exact for the integrator's held input."""
     folder = tmp_path_factory.mktemp("sources")
     sine = write(folder, "sine.yaml", {
-        "blocks": {"src": {"type": "Sine", "amplitude": 1.0, "frequency": 2.0}},
-        "ports": {"outputs": {"s": "src.y"}}})
+        "blocks": {"src": {"type": "Sine", "amplitude": 1.0, "frequency": 2.0},
+                   "twice": {"type": "Gain", "k": 2.0}},
+        "connections": ["src.y -> twice.in"],
+        "ports": {"outputs": {"s": "src.y", "s2": "twice.out"}}})
     integrator = write(folder, "integrator.yaml", {
         "blocks": {"zero": {"type": "Constant", "value": 0.0},
                    "int": {"type": "Integrator", "x0": 0.0}},
@@ -146,7 +148,7 @@ def integrated_sine(folder: Path, fmus, sine_step: float, step: float, master: s
                    "int": {"type": "Fmu", "path": str(integrator), "step": step}},
         "connections": ["sine.s -> int.u"],
         "solver": {"t_end": 0.6, "log_step": 0.006, "master": master}})
-    result = load(path).simulate()
+    result = load(path, trust=True).simulate()
     return result.time, result["int.y"][:, 0]
 
 
