@@ -53,7 +53,7 @@ def _check_version(path, zf: zipfile.ZipFile) -> None:
         raise FmuError(f"{path}: modelDescription.xml has no fmiVersion attribute")
     if version.startswith("1."):
         raise FmuError(f"{path} is an FMI {version} FMU, which hrisim does not support: "
-                       "export the model as FMI 2.0")
+                       "export the model as FMI 2.0 or 3.0")
     if version != "2.0" and not re.fullmatch(r"3\.\d+(\.\d+)?(-.*)?", version):
         raise FmuError(f"{path}: fmiVersion {version!r} in modelDescription.xml is not an FMI "
                        "version hrisim reads (2.0 or 3.0)")

@@ -130,7 +130,8 @@ def test_truncated_library_ends_the_run_with_an_error_not_sigbus(plant_fmu, tmp_
 
 
 @pytest.mark.parametrize("version, message", [
-    ("1.0", "is an FMI 1.0 FMU, which hrisim does not support: export the model as FMI 2.0"),
+    ("1.0", "is an FMI 1.0 FMU, which hrisim does not support: export the model as FMI 2.0 "
+            "or 3.0"),
     ("banana", "fmiVersion 'banana' in modelDescription.xml is not an FMI version hrisim "
                "reads (2.0 or 3.0)"),
 ])
