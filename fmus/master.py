@@ -8,12 +8,13 @@ Jacobi (the default), at each point, for the FMUs due there:
 
 1. every FMU's outputs are read: the FMU is at t_k, so these are its values at t_k (at
    t = 0 the values after initialisation);
-2. every input is set from its driver, in the diagram's execution order.  An input driven by
-   an FMU reads that FMU's output at the point; an input driven by a native block reads the
-   block's value evaluated with those outputs and with the discrete states of just before
-   the instant (the rule of sampled blocks).  An FMU whose outputs depend directly on its
-   inputs (its model structure says so) is read again once its inputs are set, so what it
-   drives sees its output at the point, not one computed from the inputs of the step before;
+2. every input is set from its driver, those of FMUs with direct feedthrough first, in the
+   diagram's execution order.  An input driven by an FMU reads that FMU's output at the
+   point; an input driven by a native block reads the block's value evaluated with those
+   outputs and with the discrete states of just before the instant (the rule of sampled
+   blocks).  An FMU whose outputs depend directly on its inputs (its model structure says
+   so) is read again once its inputs are set, so what it drives sees its output at the
+   point, not one computed from the inputs of the step before;
 3. every FMU steps from t_k to t_k + h with its inputs held.
 
 So two CS FMUs in a loop see each other with one step of delay (the hold of step 3), no

@@ -185,3 +185,15 @@ def test_unknown_master_is_refused(tmp_path):
     with pytest.raises(DiagramError, match=r"bad\.yaml:\d+: solver\.master: 'gauss' is not a "
                        r"master\n.*use one of: jacobi, gauss-seidel"):
         load(path)
+
+
+def test_a_loop_through_feedthrough_is_an_algebraic_loop(fmus, tmp_path):
+    """The controller's tau depends directly on q: fed back into q it is a loop with no
+    step in it, which no exchange order resolves."""
+    _, ctrl = fmus
+    path = write(tmp_path, "self_loop.yaml", {
+        "blocks": {"ctrl": {"type": "Fmu", "path": str(ctrl), "step": H},
+                   "zero": {"type": "Constant", "value": [0.0, 0.0, 0.0]}},
+        "connections": ["ctrl.tau -> ctrl.q", "zero.y -> ctrl.qdot"]})
+    with pytest.raises(DiagramError, match="algebraic loop"):
+        load(path, trust=True)

@@ -31,9 +31,10 @@ class PlanarArm(RobotBlock):
 
     ``implementation: fmu`` evaluates the same equations in a plant FMU exported from the
     robot model (built once and cached, see ``hrisim.fmus``), with the same ports: through
-    Co-Simulation (``fmu_interface: cs``, the block then samples at ``fmu_step``, outputs
-    y(t_k) held, inputs sampled just before each instant, one step of delay) or Model
-    Exchange (``fmu_interface: me``, the engine integrates the FMU's states).
+    Co-Simulation (``fmu_interface: cs``, communicating every ``fmu_step`` as the
+    co-simulation master of ``hrisim.fmus.master`` rules: q(t_k) and qdot(t_k) read at each
+    point, tau(t_k) from them held over the step) or Model Exchange (``fmu_interface: me``,
+    the engine integrates the FMU's states).
     """
 
     type_name = "PlanarArm"

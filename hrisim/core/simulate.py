@@ -1,9 +1,10 @@
 """Running a compiled diagram: variable-step and fixed-step, multi-rate, with state events.
 
 Semantics: at a sample instant every discrete block due then updates at once from the values
-just before the instant, table sources move to their next sample and co-simulated blocks are
-stepped; outputs are logged after the update (right-continuous). Continuous integration
-stops exactly at every instant and timed event. A run's state lives here, never in the blocks.
+just before the instant, table sources move to their next sample and co-simulated FMUs
+exchange and step as the co-simulation master rules (`hrisim.fmus.master`); outputs are
+logged after the update (right-continuous). Continuous integration stops exactly at every
+instant and timed event. A run's state lives here, never in the blocks.
 """
 
 from __future__ import annotations
