@@ -69,6 +69,9 @@ def _binary_problems(path, md, names) -> list[str]:
             member = f"binaries/{platform}/{interface.modelIdentifier}" \
                 f"{fmpy.sharedLibraryExtension}"
             interfaces.setdefault(member, []).append(kind)
+    if not interfaces:
+        return ["neither a Co-Simulation nor a Model Exchange interface (FMI 3 Scheduled "
+                "Execution only), which hrisim does not run"]
     present = {m: kinds for m, kinds in interfaces.items() if m in names}
     if not present:
         hint = "; it has sources: rebuild with `fmpy compile`" if any(

@@ -23,8 +23,9 @@ from fmpy import read_model_description
 from hrisim.blocks.robot.params import load_robot
 from hrisim.fmus import binary, cache
 from hrisim.fmus.cli import fmu as fmu_cli
-from hrisim.fmus.inspect import FmuError
+from hrisim.fmus.inspect import FmuError, check_fmu
 from hrisim.fmus.plant import plant_fmu_spec
+from test_reference_fmus import REFERENCE as REFERENCE_FMUS
 
 from hrisim.core.diagram import load
 from hrisim.core.errors import DiagramError
@@ -200,3 +201,27 @@ def test_run_with_an_unloadable_library_ends_cleanly(unloadable, tmp_path, tmp_d
     assert os.getcwd() == str(tmp_path)
     assert not list(tmp_dirs.iterdir())
     assert any(p.name.startswith("out") for p in tmp_path.iterdir())  # the failed run's record
+
+
+needs_reference_fmus = pytest.mark.skipif(
+    not REFERENCE_FMUS.is_dir(), reason=f"the Modelica Reference FMUs are not at "
+    f"{REFERENCE_FMUS} (set HRISIM_REFERENCE_FMUS to their folder)")
+
+
+@needs_reference_fmus
+def test_well_formed_foreign_binaries_pass_the_check():
+    """The FMI 2 and 3 Reference FMUs (built elsewhere) load: no false alarm."""
+    checked = 0
+    for fmu in sorted(REFERENCE_FMUS.glob("fmi*/*.fmu")):
+        if fmu.stem != "Clocks":
+            check_fmu(fmu)
+            checked += 1
+    assert checked >= 10
+
+
+@needs_reference_fmus
+def test_scheduled_execution_only_is_named():
+    result = CliRunner().invoke(fmu_cli, ["check", str(REFERENCE_FMUS / "fmi3" / "Clocks.fmu")])
+    assert result.exit_code == 1
+    assert "  - neither a Co-Simulation nor a Model Exchange interface (FMI 3 Scheduled " \
+        "Execution only), which hrisim does not run" in result.output
