@@ -1,0 +1,34 @@
+"""Naming the block at fault when a run's numbers stop being finite or start to diverge."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def culprit(run, t: float, x, z, e, y=None) -> str:
+    """Which block of ``run`` (a :class:`RunContext`) went bad at ``t``: the first non-finite
+    output in execution order, else the first non-finite state derivative, else the
+    fastest-growing state."""
+    sys_ = run.sys
+    with np.errstate(all="ignore"):
+        y = run.y(t, x, z, e) if y is None else y
+        for name, port in sys_.graph.order:
+            if not np.all(np.isfinite(sys_.signal(y, name, port))):
+                return (f"at t = {t:.6g} s the output {name}.{port} of "
+                        f"{sys_.blocks[name].type_name} '{name}' is not finite")
+        xdot = run.f_xdot(t, np.nan_to_num(x), z, run.p, e)
+    rates = {name: float(np.max(np.abs(xdot[slot.slice]), initial=0.0))
+             for name, slot in sys_.x.slots.items()}
+    for name, rate in rates.items():
+        if not np.isfinite(rate):
+            return (f"at t = {t:.6g} s the state derivative of "
+                    f"{sys_.blocks[name].type_name} '{name}' is not finite")
+    if rates:
+        name = max(rates, key=rates.get)
+        ports = {port: float(np.max(np.abs(sys_.signal(y, name, port)), initial=0.0))
+                 for port in sys_.blocks[name].d.outputs}
+        shown = f"; its output {name}.{max(ports, key=ports.get)} reaches " \
+            f"{max(ports.values()):.3g}" if ports else ""
+        return (f"at t = {t:.6g} s the state of {sys_.blocks[name].type_name} '{name}' "
+                f"diverges (|dx/dt| = {rates[name]:.3g}{shown})")
+    return f"at t = {t:.6g} s the state became NaN/Inf"

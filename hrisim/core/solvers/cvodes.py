@@ -1,0 +1,57 @@
+"""CasADi's variable-step integrator (SUNDIALS CVODES), one compiled segment per stretch
+between instants; a failure is located by integrating the same segment with scipy."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SimulationError
+from ..fastcall import FastFunction
+from .base import SegmentedSolver
+from .scipy_ivp import ScipySolver
+
+MAX_STEPS = 10**6  # CVODES steps per segment before it gives up
+
+
+class CvodesSolver(SegmentedSolver):
+    """``method`` cvodes: BDF/Adams with rtol and atol, the diagram compiled."""
+
+    compiled = True
+
+    def __init__(self, ctx, method: str):
+        super().__init__(ctx, method)
+        s = ctx.s
+        self.segments = ctx.sys.cached(("cvodes", s.rtol, s.atol), dict)  # by output grid
+
+    def segment(self, t0, t1, x, z, e, t_eval, recorded):
+        """See :meth:`SegmentedSolver.segment`; on a failure scipy integrates the same
+        stretch to name the block at fault."""
+        ctx = self.ctx
+        grid_points = tuple(np.round((t_eval - t0) / (t1 - t0), 15).tolist()) + (1.0,)
+        if grid_points not in self.segments:
+            self.segments[grid_points] = self._segment(grid_points)
+        try:
+            out = self.segments[grid_points](x, np.concatenate([[t0, t1 - t0], z, ctx.p, e]))
+        except RuntimeError as exc:
+            ScipySolver(ctx, "scipy").segment(t0, t1, x, z, e, np.zeros(0), [])
+            raise SimulationError(f"between t = {t0:.6g} s and {t1:.6g} s CVODES "
+                                  f"failed: {exc}") from exc
+        path = out.reshape(ctx.sys.x.size, -1, order="F")
+        if t_eval.size:
+            recorded.append(ctx.samples(t_eval, path[:, :t_eval.size], z, e))
+        return path[:, -1], t1, False
+
+    def _segment(self, grid_points: tuple) -> FastFunction:
+        """``segment(x0, [t0, span, z, p, e]) -> x`` at the fractions ``grid_points`` of the
+        span (one column each)."""
+        s, sys_ = self.ctx.s, self.ctx.sys
+        t, X, Z, P, E = sys_.symbols
+        tau, t0, span = ca.SX.sym("tau"), ca.SX.sym("t0"), ca.SX.sym("span")
+        f = ca.Function("f", [t, X, Z, P, E], [sys_.XDOT])
+        dae = {"x": X, "p": ca.vertcat(t0, span, Z, P, E), "t": tau,
+               "ode": span * f(t0 + tau * span, X, Z, P, E)}
+        opts = {"abstol": s.atol, "reltol": s.rtol, "max_num_steps": MAX_STEPS}
+        F = ca.integrator("segment", "cvodes", dae, 0.0, list(grid_points), opts)
+        x0, p = ca.MX.sym("x0", X.shape[0]), ca.MX.sym("p", F.size1_in("p"))
+        return FastFunction(ca.Function("segment", [x0, p], [F(x0=x0, p=p)["xf"]]))

@@ -1,0 +1,80 @@
+"""The tick grid of one run: sample, log and boundary instants, and the table sources' rows.
+
+Every instant is an integer tick of one :class:`~hrisim.core.clock.Clock`; continuous
+integration runs between consecutive ``boundaries`` (sample instants and timed events).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..clock import Clock
+from ..settings import SolverSettings
+from ..system import System
+
+
+class TickGrid:
+    """Where the instants of a run fall.
+
+    With ``fixed_step`` the grid also holds the step, and a timed event off it is listed in
+    ``split_events`` (the step it falls in is split there) instead of refining the grid.
+    """
+
+    def __init__(self, system: System, settings: SolverSettings, fixed_step: bool):
+        self.sys = system
+        s = settings
+        sampled = {n: b.sampling for n, b in system.blocks.items() if b.sampling}
+        times = [s.t_end, s.log_step]
+        for sampling in sampled.values():
+            times += [sampling.period, sampling.offset]
+        events = sorted({t for n, b in system.blocks.items() if n not in system.disabled
+                         for t in b.time_events() if 0 < t < s.t_end})
+        if fixed_step:
+            self.clock = Clock([*times, s.step])
+            self.split_events = [t for t in events if not self.clock.on_grid(t)]
+            events = [t for t in events if self.clock.on_grid(t)]
+        else:
+            self.clock = Clock(times + events)
+            self.split_events = []
+        self.end_tick = self.clock.ticks(s.t_end)
+        self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
+        if not self.log_ticks.size or self.log_ticks[-1] != self.end_tick:
+            self.log_ticks = np.append(self.log_ticks, self.end_tick)  # the final instant
+        self.hit_ticks = {n: self.clock.hits(sm.period, sm.offset, self.end_tick)
+                          for n, sm in sampled.items()}
+        self.due_at: dict[int, list[str]] = {}  # tick -> the blocks that sample then
+        for name, ticks in self.hit_ticks.items():
+            for tick in ticks.tolist():
+                self.due_at.setdefault(tick, []).append(name)
+        boundaries = {0, self.end_tick, *(self.clock.ticks(t) for t in events)}
+        for ticks in self.hit_ticks.values():
+            boundaries.update(ticks.tolist())
+        self.boundaries = np.array(sorted(boundaries), dtype=np.int64)
+        self.tables = {n: system.blocks[n].table(len(self.hit_ticks[n])) for n in system.tables}
+
+    def table_e(self, tick: int, e: np.ndarray) -> np.ndarray:
+        """``e`` with the table sources' outputs held from their last sample up to ``tick``."""
+        for name, ticks in self.hit_ticks.items():
+            if name in self.tables:
+                row = max(int(np.searchsorted(ticks, tick, side="right")) - 1, 0)
+                for port in self.sys.blocks[name].d.outputs:
+                    e[self.sys.e.slots[(name, port)].slice] = self.tables[name][row]
+        return e
+
+    def table_sequence(self, ticks: np.ndarray, e0: np.ndarray) -> np.ndarray:
+        """``e`` at each of ``ticks`` (one column each): ``e0`` with the tables' rows."""
+        seq = np.repeat(e0[:, None], len(ticks), axis=1)
+        for name, table in self.tables.items():
+            rows = np.clip(np.searchsorted(self.hit_ticks[name], ticks, side="right") - 1, 0,
+                           None)
+            for port in self.sys.blocks[name].d.outputs:
+                seq[self.sys.e.slots[(name, port)].slice, :] = table[rows].T
+        return seq
+
+    def mask_sequence(self, ticks: np.ndarray) -> np.ndarray:
+        """1 where a discrete state's block samples at a tick (one column per tick), else 0."""
+        mask = np.zeros((self.sys.z.size, len(ticks)))
+        for name, slot in self.sys.z.slots.items():
+            if name in self.hit_ticks:
+                mask[slot.slice, :] = np.isin(ticks, self.hit_ticks[name])
+        return mask
