@@ -127,7 +127,9 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
 @variant_option
 @set_option
 def check(diagram, variant, sets):
-    """Validate DIAGRAM; print its connections, execution order and sample rates."""
+    """Validate DIAGRAM; print its connections, execution order, sample rates and the files
+    it reads outside its folder.  Exits 0 when valid, 2 when invalid, 3 when its code is not
+    trusted (nothing is imported; everything else is checked)."""
     from .core.describe import describe_diagram
     from .core.reads import recording
 

@@ -11,9 +11,10 @@ from .core.registry import resolve
 def make_block(type_name: str, name: str = "block", in_size: dict | None = None, **params):
     """Build and size a block of ``type_name`` with ``params``.
 
-    ``in_size`` gives the sizes of inputs the block cannot tell by itself.
+    ``in_size`` gives the sizes of inputs the block cannot tell by itself.  A module path
+    (``pkg.mod.Class``) is imported: the calling Python code is the user's own.
     """
-    block = resolve(type_name)(name, params)
+    block = resolve(type_name, may_import=True)(name, params)
     sizes = {}
     for port, spec in block.d.inputs.items():
         size = (in_size or {}).get(port, spec.size)
