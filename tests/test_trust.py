@@ -378,3 +378,26 @@ def test_a_diagram_loaded_again_from_a_trusted_one_keeps_the_trust():
     # the callback, which has no equations
     with pytest.raises(LinearizationError, match="cb is evaluated in Python"):
         linearize(d, at={"affine.a": 5.0})
+
+
+def _load_in_worker(path: str, decision: Trust) -> str:
+    """A worker process: loads with the decision it was given, nothing of its own."""
+    try:
+        hrisim.load(path, trust=decision)
+    except UntrustedCode:
+        return "refused"
+    return "loaded"
+
+
+def test_a_worker_inherits_the_users_decision(user_code):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    folder, name = user_code
+    path = str(diagram_with(folder, name, "imports"))
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert pool.submit(_load_in_worker, path, Trust()).result() == "refused"
+        assert not (folder / "MARKER").exists()
+        decision = Trust(False, (str(folder),), "trust.yaml")
+        assert pool.submit(_load_in_worker, path, decision).result() == "loaded"
+    assert (folder / "MARKER").exists()
