@@ -106,10 +106,14 @@ def check_fmu(path):
     ------
     FmuError
         If the file is not a zip archive, has no or an unreadable ``modelDescription.xml``,
-        is of an FMI version other than 2.0 and 3.0, or has no binary for the running
+        is of an FMI version other than 2.0 and 3.0, is Scheduled Execution only, or has
+        no binary for the running
         platform that can be loaded safely (see :func:`hrisim.fmus.elf.library_problem`).
     """
     md, names = _read(path)
+    if md.modelExchange is None and md.coSimulation is None:
+        raise FmuError(f"{path} has neither a Co-Simulation nor a Model Exchange interface "
+                       "(FMI 3 Scheduled Execution only), which hrisim does not run")
     problems = _binary_problems(path, md, names)
     if problems:
         raise FmuError(f"{path}: {'; '.join(problems)}")
