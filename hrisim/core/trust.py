@@ -44,7 +44,8 @@ class Trust:
         if self.everything:
             return True
         resolved = Path(file).resolve()
-        return any(resolved.is_relative_to(folder) for folder in self.folders)
+        return any(resolved.is_relative_to(Path(folder).expanduser().resolve())
+                   for folder in self.folders)
 
     def refusal(self, file: str | Path, line: int | None, where: str,
                 code: str | None) -> Problem | None:
