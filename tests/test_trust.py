@@ -401,3 +401,21 @@ def test_a_worker_inherits_the_users_decision(user_code):
         decision = Trust(False, (str(folder),), "trust.yaml")
         assert pool.submit(_load_in_worker, path, decision).result() == "loaded"
     assert (folder / "MARKER").exists()
+
+
+def test_code_set_from_a_parameter_file_outside_the_trusted_folder_is_refused(tmp_path):
+    """Trusting a diagram's folder does not extend to a parameter file elsewhere that
+    chooses the code (here the function of a PythonFunction)."""
+    project, shared = tmp_path / "project", tmp_path / "shared"
+    project.mkdir(), shared.mkdir()
+    (shared / "params.yaml").write_text('cb: {function: "os:system"}\n')
+    path = project / "d.yaml"
+    path.write_text("parameters: [../shared/params.yaml]\nblocks:\n"
+                    "  c: {type: Constant, value: 1.0}\n"
+                    "  cb: {type: PythonFunction, function: 'math:cos', inputs: {x: 1},\n"
+                    "       outputs: {y: 1}}\nconnections:\n  - c.y -> cb.x\n")
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(path, trust=Trust(False, (str(project),)))
+    assert "shared/params.yaml:1: cb: untrusted: Python module 'os'" in str(info.value)
+    both = hrisim.load(path, trust=Trust(False, (str(project), str(shared))))
+    assert both.blocks["cb"].function is os.system

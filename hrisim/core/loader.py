@@ -14,7 +14,7 @@ import yaml
 from .block import Block, ParamError, PortError
 from .errors import DiagramError, Problem, did_you_mean
 from .registry import block_types, import_module, resolve
-from .trust import Trust, block_code, decide, module_code
+from .trust import COMMAND_LINE, Trust, block_code, decide, module_code
 from .wiring import Endpoint, parse_connection
 from .yamlio import LineDict, line_of, load_yaml
 
@@ -31,7 +31,6 @@ TOP_KEYS = {
     "events": "state events (threshold crossings)",
     "variants": "named parameter sets",
 }
-COMMAND_LINE = "<command line>"
 
 
 @dataclass
@@ -82,9 +81,9 @@ class _Reader:
         self.trust = trust
         self.refused: dict[str, list[str]] = {}  # file -> imports refused for want of trust
 
-    def consent(self, file, line, where, code: str | None) -> bool:
-        """Whether ``code`` named at ``file:line`` may run; a refusal is recorded."""
-        refusal = self.trust.refusal(file, line, where, code)
+    def consent(self, places, where, code: str | None) -> bool:
+        """Whether ``code`` shaped at ``places`` (file, line) may run; a refusal is recorded."""
+        refusal = self.trust.refusal(places, where, code)
         if refusal is not None:
             self.out.untrusted.append(refusal)
         return refusal is None
@@ -106,8 +105,8 @@ class _Reader:
                 self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
                              did_you_mean(key, TOP_KEYS))
         for i, module in enumerate(data.get("imports", []) or []):
-            if not self.consent(file, line_of(data["imports"], i) or line_of(data, "imports"),
-                                "imports", module_code(module)):
+            line = line_of(data["imports"], i) or line_of(data, "imports")
+            if not self.consent([(file, line)], "imports", module_code(module)):
                 self.refused.setdefault(file, []).append(module)
                 continue
             try:
@@ -218,7 +217,7 @@ class _Reader:
             self.out.subsystems.add(full)
             self._subsystem(path, full, values, lines, line)
             return
-        if not self.consent(file, line_of(spec, "type"), full,
+        if not self.consent([(file, line_of(spec, "type")), *lines.values()], full,
                             block_code(str(spec["type"]), values, block_types(),
                                        self.refused.get(file, []))):
             return

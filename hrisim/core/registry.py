@@ -57,9 +57,9 @@ def resolve(type_name: str, may_import: bool = False) -> type[Block]:
     if "." in type_name:
         if not may_import:
             from .errors import Problem
-            from .trust import HOW_TO_TRUST, UntrustedCode, block_code
+            from .trust import COMMAND_LINE, HOW_TO_TRUST, UntrustedCode, block_code
 
-            raise UntrustedCode([Problem("<command line>", None, type_name,
+            raise UntrustedCode([Problem(COMMAND_LINE, None, type_name,
                                          f"untrusted: {block_code(type_name, {}, types)} "
                                          "would run", HOW_TO_TRUST.format(folder="."))])
         module_name, _, class_name = type_name.rpartition(".")

@@ -24,6 +24,7 @@ import yaml
 from .errors import Problem
 
 ENV_VAR = "HRISIM_TRUST"
+COMMAND_LINE = "<command line>"
 HOW_TO_TRUST = ("if you trust it: add --trust to the command, set HRISIM_TRUST=1, or run "
                 "'hrisim trust {folder}'")
 
@@ -47,15 +48,21 @@ class Trust:
         return any(resolved.is_relative_to(Path(folder).expanduser().resolve())
                    for folder in self.folders)
 
-    def refusal(self, file: str | Path, line: int | None, where: str,
+    def refusal(self, places: list[tuple[str, int | None]], where: str,
                 code: str | None) -> Problem | None:
-        """``None`` when ``code`` (named at ``file:line``) may run, else the problem to report:
-        what would run, where it is named and how to trust it."""
-        if code is None or self.allows(file):
+        """``None`` when ``code`` may run, else the problem to report: what would run, where
+        it is named and how to trust it.
+
+        ``places`` are the (file, line) that shape the code (a block's own line, and where
+        its parameters were set): all of them must be trusted; the command line is the
+        user's own.
+        """
+        untrusted = [(f, n) for f, n in places if f != COMMAND_LINE and not self.allows(f)]
+        if code is None or not untrusted:
             return None
-        folder = Path(file).resolve().parent
+        file, line = untrusted[0]
         return Problem(str(file), line, where, f"untrusted: {code} would run",
-                       HOW_TO_TRUST.format(folder=folder))
+                       HOW_TO_TRUST.format(folder=Path(file).resolve().parent))
 
     def to_json(self) -> dict:
         return {"everything": self.everything, "folders": list(self.folders),
