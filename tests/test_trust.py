@@ -419,3 +419,20 @@ def test_code_set_from_a_parameter_file_outside_the_trusted_folder_is_refused(tm
     assert "shared/params.yaml:1: cb: untrusted: Python module 'os'" in str(info.value)
     both = hrisim.load(path, trust=Trust(False, (str(project), str(shared))))
     assert both.blocks["cb"].function is os.system
+
+
+def test_an_untrusted_diagram_cannot_choose_the_code_of_a_trusted_subsystem(tmp_path):
+    trusted, other = tmp_path / "trusted", tmp_path / "other"
+    trusted.mkdir(), other.mkdir()
+    (trusted / "inner.yaml").write_text(
+        "blocks:\n  c: {type: Constant, value: 1.0}\n"
+        "  cb: {type: PythonFunction, function: 'math:cos', inputs: {x: 1}, outputs: {y: 1}}\n"
+        "connections:\n  - c.y -> cb.x\nports: {outputs: {y: cb.y}}\n")
+    outer = other / "outer.yaml"
+    outer.write_text(f"blocks:\n  sub: {{type: Subsystem, diagram: {trusted / 'inner.yaml'},\n"
+                     "        cb.function: 'os:system'}\n")
+    decision = Trust(False, (str(trusted),))
+    hrisim.load(trusted / "inner.yaml", trust=decision)  # the subsystem on its own is trusted
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(outer, trust=decision)
+    assert f"{outer}:2: sub.cb: untrusted: Python module 'os'" in str(info.value)

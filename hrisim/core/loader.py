@@ -115,7 +115,7 @@ class _Reader:
                 self.problem(file, line_of(data, "imports"), "imports",
                              f"cannot import '{module}': {exc}",
                              "put the module next to the diagram or on PYTHONPATH")
-        settings = self._settings(path, data, overrides, variant)
+        settings = self._settings(path, data, overrides, variant, place)
         blocks = data.get("blocks") or {}
         if not isinstance(blocks, dict):
             self.problem(file, line_of(data, "blocks"), "blocks", "blocks must be a mapping",
@@ -150,7 +150,9 @@ class _Reader:
         return data
 
     # -- parameters, variants and --set, grouped by block -----------------------------------
-    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None) -> dict:
+    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None,
+                  place: tuple[str, int | None]) -> dict:
+        """``overrides`` come from ``place``: the command line, or a Subsystem block."""
         file = str(path)
         grouped: dict[str, dict] = {}
 
@@ -191,7 +193,7 @@ class _Reader:
                         put(key, value, where)
         for key, value in overrides.items():
             if not key.startswith("__"):
-                put(key, value, (COMMAND_LINE, None))
+                put(key, value, place)
         solver = grouped.pop("solver", {})
         if not self.out.solver and isinstance(data.get("solver"), dict):
             self.out.solver = dict(data["solver"])
