@@ -9,7 +9,8 @@ returns there, u = y + w. With the loop cut, y = G u, so
 
 Loop-at-a-time margins of channel i open that channel only, the others closed:
 L_i = -T_ii / (1 + T_ii), S_i = 1 + T_ii, and control.stability_margins gives the gain
-margin, phase margin and their crossover frequencies.
+margin, phase margin and their crossover frequencies. A sampled L is real at the Nyquist
+frequency pi/T (z = -1); where it is negative there, that is a phase crossover too.
 """
 
 from __future__ import annotations
@@ -68,10 +69,17 @@ def margins(L, omega=None) -> dict:
         _, _, _, wpc, wgc, _ = control.stability_margins(control.frd(L, omega))
 
     def value(w):
+        if L.dt and w >= np.pi / float(L.dt):
+            return complex(L(-1.0, warn_infinite=False))
         return complex(evaluate(L, w)[0, 0, 0])
 
     wgc = _refine(lambda w: np.log(abs(value(w))), omega, wgc)
     wpc = _refine(lambda w: value(w).imag, omega, wpc)
+    if L.dt:  # L(-1) is real: at the Nyquist frequency the phase is 0 or -180 deg
+        nyquist = np.pi / float(L.dt)
+        at_nyquist = complex(L(-1.0, warn_infinite=False))
+        if at_nyquist.real < 0 and (not np.isfinite(wpc) or abs(at_nyquist) > abs(value(wpc))):
+            wpc = nyquist
     pm = float(np.degrees(np.angle(-value(wgc)))) if np.isfinite(wgc) else float("inf")
     gm = float(-20 * np.log10(abs(value(wpc)))) if np.isfinite(wpc) else float("inf")
     peak = float(np.max(np.abs(1.0 / (1.0 + evaluate(L, omega)[0, 0]))))

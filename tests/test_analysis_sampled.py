@@ -239,3 +239,16 @@ connections:
     assert ours["gain_crossover_rad_s"] == pytest.approx(wgc, rel=1e-9)
     assert ours["phase_crossover_rad_s"] == pytest.approx(wpc, rel=1e-9)
     assert wpc == pytest.approx(np.sqrt(2.0)) and gm == pytest.approx(6.0 / gain)
+
+
+def test_a_sampled_loop_crossing_minus_180_at_the_nyquist_frequency_has_that_gain_margin():
+    period, gain = 0.1, 5.0
+    L = control.c2d(control.tf([gain], [1, 1]), period, "zoh")  # phase -180 at z = -1 only
+    ours = margins(L)
+    at_nyquist = float(np.real(L(-1.0)))
+    assert at_nyquist < 0
+    assert ours["phase_crossover_rad_s"] == pytest.approx(np.pi / period)
+    assert ours["gain_margin_db"] == pytest.approx(-20 * np.log10(-at_nyquist), rel=1e-12)
+    a = np.exp(-period)  # L(z) = K (1 - a) / (z - a): the gain margin is (1 + a) / (K (1 - a))
+    assert ours["gain_margin_db"] == pytest.approx(20 * np.log10((1 + a) / (gain * (1 - a))),
+                                                   rel=1e-12)

@@ -173,7 +173,7 @@ def impedance_section(ctx: Context) -> Section | None:
     q_op = np.asarray(arm.per_joint("q0"), dtype=float)
     if ctx.equilibrium:
         n = arm.n
-        ss, op, warns = ctx.linearize_at_rest(d0, [], [f"{robot}.q"])
+        ss, op, warns = ctx.linearize_at_rest(d0, [f"{robot}.tau_ext"], [f"{robot}.q"])
         if op.is_equilibrium:
             q_op = op.state[state_indices(ss, robot, "q", n)]
             sec.text(f"Operating point: the equilibrium found from the initial state "

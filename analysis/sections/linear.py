@@ -98,10 +98,19 @@ MARGIN_HEADER = ["channel", "gain margin (dB)", "phase margin (deg)", "gain cros
 
 
 def linear_section(ctx: Context) -> Section | None:
+    from hrisim.core.linearize import LinearizationError
+
     if not ctx.diagram.system.x.size:
         return None
-    lin = linearize_here(ctx)
     sec = Section("linearization", "The linearised diagram")
+    try:
+        lin = linearize_here(ctx)
+    except LinearizationError as exc:
+        if ctx.at_time is not None or ctx.loop:
+            raise
+        sec.text(f"The whole diagram is not linearised: {exc}.")
+        sec.numbers["error"] = str(exc)
+        return sec
     for line in _point_text(lin):
         sec.text(line)
     dt = lin.dt
