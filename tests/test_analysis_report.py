@@ -205,3 +205,35 @@ def test_observer_noise_analytic_against_simulation(collision):
     assert 0 < trade["best_K_I"] and best is not None and (ten is None or best <= ten)
     for name in ("observer_bode.png", "observer_tradeoff.png"):
         assert (out / name).stat().st_size > 0
+
+
+# -- analyze: sampled loops and driven references --------------------------------------------
+def test_analyze_sampled_impedance_at_its_fixed_point(tmp_path, capfd):
+    _invoke(analyze, [str(DIAGRAMS / "cartesian_impedance_sampled.yaml"), "--variant", "500",
+                      "--equilibrium", "--no-simulation", "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    lin = data["linearization"]
+    assert lin["dt"] == 0.002 and lin["operating_point"]["how"] == "equilibrium"
+    assert lin["operating_point"]["xdot_norm"] < 1e-8
+    z_abs = np.array([p["z_abs"] for p in lin["poles"]])
+    # inside the unit circle but the self-motion's z = 1 (the open-loop arm had s = +7.3, ...)
+    assert np.sum(np.abs(z_abs - 1) < 1e-9) == 1 and np.all(z_abs[np.abs(z_abs - 1) >= 1e-9] < 1)
+    assert not lin["stable"]
+    numbers = data["sections"]["linearization"]["numbers"]
+    assert numbers["noise_at_mean"] == ["sensor"] and numbers["rates"] == {
+        "zoh": {"period_s": 0.002, "offset_s": 0.0}}
+    margins = data["margins"]["robot.tau"]
+    assert margins["continuous"]["channels"].keys() == margins["channels"].keys()
+    md = (tmp_path / "report.md").read_text()
+    assert "enter at their mean" in md and "taken as wires" in md
+    assert (tmp_path / "loop_bode.png").stat().st_size > 0
+    out, err = capfd.readouterr()
+    assert "NaN" not in out + err and "CasADi" not in out + err
+
+
+def test_analyze_refuses_at_time_with_state_events(tmp_path):
+    braking = Path(__file__).resolve().parent / "diagrams" / "braking.yaml"
+    result = CliRunner().invoke(analyze, [str(braking), "--at-time", "0.5",
+                                          "--no-simulation", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1 and "state events" in result.output
+    assert not (tmp_path / "o").exists()

@@ -252,3 +252,15 @@ def test_a_sampled_loop_crossing_minus_180_at_the_nyquist_frequency_has_that_gai
     a = np.exp(-period)  # L(z) = K (1 - a) / (z - a): the gain margin is (1 + a) / (K (1 - a))
     assert ours["gain_margin_db"] == pytest.approx(20 * np.log10((1 + a) / (gain * (1 - a))),
                                                    rel=1e-12)
+
+
+@pytest.mark.parametrize("name, variant", [("joint_pd", "tuned"), ("joint_pd_sampled", "500")])
+def test_at_time_is_the_point_the_simulation_reaches(name, variant):
+    d = load(DIAGRAMS / f"{name}.yaml", variant)
+    lin = linearize(d, ["robot.tau_ext"], ["robot.q"], at=0.5)
+    point = lin.point
+    assert point.how == "time" and point.t == 0.5 and not point.is_equilibrium
+    res = d.simulate(t_end=0.5, method="rk4", step=1e-4, log=["robot.q", "robot.qdot"])
+    np.testing.assert_allclose(point.x, np.r_[res["robot.q"][-1], res["robot.qdot"][-1]],
+                               atol=1e-6)
+    assert point.xdot_norm > 0.01

@@ -174,8 +174,14 @@ def impedance_section(ctx: Context) -> Section | None:
     if ctx.equilibrium:
         n = arm.n
         ss, op, warns = ctx.linearize_at_rest(d0, [f"{robot}.tau_ext"], [f"{robot}.q"])
-        if op.is_equilibrium:
-            q_op = op.state[state_indices(ss, robot, "q", n)]
+        q_eq = op.state[state_indices(ss, robot, "q", n)]
+        if op.is_equilibrium and float(model.eval("w", q_eq)) < SINGULAR_W:
+            sec.note(f"The equilibrium found from the initial state, q = "
+                     f"{matrix_text(np.degrees(q_eq))} deg, is kinematically singular "
+                     f"(sqrt(det(J J^T)) = {fmt(float(model.eval('w', q_eq)), 3)} m^2): "
+                     "Lambda does not exist there; the initial state is used.")
+        elif op.is_equilibrium:
+            q_op = q_eq
             sec.text(f"Operating point: the equilibrium found from the initial state "
                      f"(|xdot| = {fmt(op.xdot_norm, 3)}).")
         else:

@@ -72,10 +72,13 @@ def _loop_and_bandwidth(ctx: Context) -> tuple[str | None, list, list]:
     return loop, inputs[:1], outputs[:1]
 
 
-def linearize_here(ctx: Context, holds: str = "sampled"):
+def linearize_here(ctx: Context, holds: str = "sampled", point=None):
+    """The diagram at the command line's operating point (or at ``point``, as it is)."""
     from hrisim.core.linearize import linearize
 
     loop, inputs, outputs = _loop_and_bandwidth(ctx)
+    if point is not None:
+        return linearize(ctx.diagram, inputs, outputs, at=point, loop=loop, holds=holds)
     at = ctx.at_time if ctx.at_time is not None else None
     return linearize(ctx.diagram, inputs, outputs, at=at, equilibrium=ctx.equilibrium,
                      loop=loop, holds=holds)
@@ -133,9 +136,11 @@ def linear_section(ctx: Context) -> Section | None:
               f"{', '.join(s.replace('/', '.') for s in lin.ss.state_labels)}).")
     boundary = [p for p in poles if (abs(p.get("z_abs", 0.0) - 1.0) < 1e-9 if dt
                                      else abs(p["re"]) < 1e-9 * max(1.0, p["omega"]))]
-    sec.text(("Asymptotically stable." if lin.stable else "NOT asymptotically stable")
+    sec.text(("Asymptotically stable." if lin.stable else "NOT asymptotically stable.")
              + (f" {len(boundary)} pole(s) on the stability boundary (for a redundant arm "
-                "under Cartesian control: the free self-motion)." if boundary else ""))
+                "under Cartesian control: the self-motion, which nothing holds; the "
+                "sensitivities below then grow without bound towards zero frequency along "
+                "it)." if boundary else ""))
     if lin.dropped_states:
         sec.note(f"States left out of the model (frozen or disabled blocks): "
                  f"{', '.join(lin.dropped_states)}.")
@@ -177,15 +182,16 @@ def _loop_part(ctx: Context, sec: Section, lin) -> None:
     ctx.save_figure(sec, bode_figure(plt(), loops, lin.dt), "loop_bode.png",
                     f"Bode plot of each channel's loop transfer at {lin.loop_name}.")
     if lin.dt:
-        margins["continuous"] = _continuous_design(ctx, sec, report)
+        margins["continuous"] = _continuous_design(ctx, sec, report, lin.point)
     sec.numbers["margins"] = margins
 
 
-def _continuous_design(ctx: Context, sec: Section, sampled: dict) -> dict | None:
+def _continuous_design(ctx: Context, sec: Section, sampled: dict, point) -> dict | None:
+    """The loop with its holds taken as wires, at the sampled loop's operating point."""
     from hrisim.core.linearize import LinearizationError
 
     try:
-        cont = linearize_here(ctx, holds="continuous")
+        cont = linearize_here(ctx, holds="continuous", point=point)
     except LinearizationError as exc:
         sec.note(f"No continuous design to compare with: {exc}")
         return None
@@ -200,7 +206,8 @@ def _continuous_design(ctx: Context, sec: Section, sampled: dict) -> dict | None
     sec.table(["channel", "PM continuous (deg)", "PM sampled (deg)", "PM cost (deg)",
                "GM continuous (dB)", "GM sampled (dB)", "max |S_i| cont.", "max |S_i| sampled"],
               rows, "What the sample period and the hold cost: the same loop with the holds "
-              "taken as wires (continuous design) against the sampled loop.")
+              "taken as wires (continuous design) against the sampled loop, at the same "
+              "operating point.")
     s_poles = cont.poles()
     sec.text("Poles of the continuous design: " + ", ".join(
         _pole_cells(p, 0.0)[0] for p in s_poles) + ".")

@@ -100,7 +100,8 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     inputs : input ports ``block.port`` where a perturbation enters
     outputs : output ports ``block.port``
     at : None (the initial state), ``{"block.param": value}`` (the initial state with these
-        parameter values) or a time T in seconds (the state at T on the trajectory)
+        parameter values), a time T in seconds (the state at T on the trajectory) or the
+        :class:`OperatingPoint` of another linearisation of this diagram
     equilibrium : solve for the equilibrium (the fixed point of the period map) from there;
         done anyway when a time-varying source had to be frozen
     loop : ``block.port`` where a loop is opened (an input port, or an output port and all
@@ -118,7 +119,9 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     if not isinstance(diagram, Diagram):
         diagram = load(Path(diagram))
     how, t, x, z = "initial", 0.0, None, None
-    if isinstance(at, dict) and at:
+    if isinstance(at, OperatingPoint):
+        how, t, x, z = at.how, at.t, at.x, at.z
+    elif isinstance(at, dict) and at:
         diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at})
         how = "at"
     elif isinstance(at, (int, float)) and not isinstance(at, bool):
