@@ -8,7 +8,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["Context", "Section", "fmt", "matrix_text", "state_indices"]
+__all__ = ["Context", "Section", "equilibrium_text", "fmt", "matrix_text", "state_indices",
+           "verdict"]
 
 
 def fmt(value, digits: int = 4) -> str:
@@ -19,6 +20,17 @@ def fmt(value, digits: int = 4) -> str:
     if not np.isfinite(value):
         return "never" if value == np.inf else str(value)
     return f"{value:.{digits}g}"
+
+
+def verdict(difference: float, tolerance: float = 1e-6) -> str:
+    """How a measured difference reads: "they agree" or "they do NOT agree"."""
+    return "they agree" if difference <= tolerance else "they do NOT agree"
+
+
+def equilibrium_text(op) -> str:
+    """|xdot| at an operating point and whether that is an equilibrium."""
+    return (f"|xdot| = {fmt(op.xdot_norm, 3)}, "
+            + ("an equilibrium" if op.is_equilibrium else "NOT an equilibrium"))
 
 
 def matrix_text(A, digits: int = 4) -> str:

@@ -20,7 +20,16 @@ import control
 import numpy as np
 
 from ..impedance import cartesian_inertia, impedance_modes
-from .common import Context, Section, arm_part, fmt, matrix_text, plt, state_indices
+from .common import (
+    Context,
+    Section,
+    arm_part,
+    fmt,
+    matrix_text,
+    plt,
+    state_indices,
+    verdict,
+)
 
 GRID_POINTS = 241  # per axis of the (q2, q3) grid over [-pi, pi]
 RADIUS_BINS = 40
@@ -239,8 +248,9 @@ def impedance_section(ctx: Context) -> Section | None:
         if friction is not None:
             sec.text(f"Linearised {label} from {robot}.tau_ext to {robot}.x at rest at this q "
                      f"({where}): poles {poles_text}. The 2-DOF model "
-                     f"Lambda x'' + D x' + K x = 0 has the poles {model_text}, found among "
-                     f"them to {fmt(lin['match'], 2)} (relative); the rest, {rest_text}, "
+                     f"Lambda x'' + D x' + K x = 0 has the poles {model_text}; the nearest of "
+                     f"them differ from these by at most {fmt(lin['match'], 2)} (relative, "
+                     f"{verdict(lin['match'])}); the rest, {rest_text}, "
                      "belong to the self-motion, which the impedance does not stiffen (a "
                      f"double pole at 0; shown as 0 below |s| = {fmt(ZERO_POLE)}).")
         else:

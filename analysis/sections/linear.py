@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..loops import bandwidths, bode_figure, channel_loop, loop_report
-from .common import Context, Section, fmt, matrix_text, plt
+from .common import Context, Section, fmt, matrix_text, plt, verdict
 
 REFERENCES = {"JointPD": ("q_des", "q"), "CartesianImpedance": ("x_des", "x")}
 """Controller type -> (its reference input, the plant output it steers), for bandwidth."""
@@ -125,9 +125,9 @@ def linear_section(ctx: Context) -> Section | None:
                  "instant and holds its output, the continuous part integrates by RK4); "
                  "poles as z and as s = ln(z) / T.")
         if lin.zoh_check is not None:
-            sec.text("At this rest point it equals the zero-order-hold discretisation of the "
-                     f"continuous part composed with the updates to {fmt(lin.zoh_check, 2)} "
-                     "(max. abs. difference).")
+            sec.text("At this rest point, the zero-order-hold discretisation of the "
+                     "continuous part composed with the updates differs from it by at most "
+                     f"{fmt(lin.zoh_check, 2)} ({verdict(lin.zoh_check, 1e-9)}).")
     poles = lin.poles()
     header = ["z", "|z|", "s = ln(z)/T", "omega (rad/s)", "zeta"] if dt else \
         ["s", "omega (rad/s)", "zeta"]

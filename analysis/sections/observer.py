@@ -22,7 +22,16 @@ from ..observer import (
     residual_noise_std,
     settling_time_with_noise,
 )
-from .common import Context, Section, fmt, gravity_jacobian, matrix_text, plt
+from .common import (
+    Context,
+    Section,
+    equilibrium_text,
+    fmt,
+    gravity_jacobian,
+    matrix_text,
+    plt,
+    verdict,
+)
 
 BAND, K_SIGMA = 0.1, 3.0
 REPORT_GAIN = 10.0  # the report's choice (section 3.7)
@@ -187,16 +196,17 @@ def _linear_part(ctx: Context, sec: Section, observer: str) -> dict | None:
         "B_r_minus_K_I_max": lin["B_r_error"],
         "frequency_response_error_max": lin["freq_error"], "warnings": lin["warnings"],
         "friction_matched": bool(matched)}
+    reduced_error = max(lin["A_r_error"], lin["B_r_error"])
     sec.text(f"Linearised from {robot}.tau_ext to {observer}.r with the references moved to "
-             f"the initial state so that it is an equilibrium (|xdot| = "
-             f"{fmt(lin['op'].xdot_norm, 3)}): {lin['states']} states. The residual's rows "
-             f"C satisfy C A = A_r C to {fmt(lin['invariance_residual'], 2)} with "
-             f"A_r = C A C^+ = {matrix_text(lin['A_r'])} and B_r = C B = "
-             f"{matrix_text(lin['B_r'])}: the observer's part is r' = A_r r + B_r tau_ext, "
-             f"equal to -K_I r + K_I tau_ext to {fmt(max(lin['A_r_error'], lin['B_r_error']), 2)}"
-             f"; the full model's frequency response equals diag(K_I / (j omega + K_I)) to "
-             f"{fmt(lin['freq_error'], 2)} over omega = {fmt(lin['omega'][0])} .. "
-             f"{fmt(lin['omega'][-1])} rad/s.")
+             f"the initial state ({equilibrium_text(lin['op'])}): {lin['states']} states. "
+             f"The residual's rows C: max |C A - A_r C| = {fmt(lin['invariance_residual'], 2)} "
+             f"with A_r = C A C^+ = {matrix_text(lin['A_r'])} and B_r = C B = "
+             f"{matrix_text(lin['B_r'])}, so the observer's part is r' = A_r r + B_r tau_ext; "
+             f"against -K_I r + K_I tau_ext the largest difference is {fmt(reduced_error, 2)} "
+             f"({verdict(reduced_error)}); the full model's frequency response differs from "
+             f"diag(K_I / (j omega + K_I)) by at most {fmt(lin['freq_error'], 2)} over omega = "
+             f"{fmt(lin['omega'][0])} .. {fmt(lin['omega'][-1])} rad/s "
+             f"({verdict(lin['freq_error'])}).")
     if not matched:
         sec.note(f"The observer models friction {matrix_text(obs.friction)} while the plant "
                  f"has {matrix_text(ctx.diagram.blocks[robot].friction)}: r also responds to "
