@@ -147,10 +147,16 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     start = how
     newton_info = None
     if equilibrium:
-        found = newton(lin.residual, v)
-        if sched and not found["converged"]:
-            found = newton(lin.residual, _continuous_start(diagram, inputs, outputs, t, x, z,
-                                                           model, v))
+        found = {"converged": False}
+        if sched:  # a rest point of the loop with its holds as wires is a fixed point
+            start_v = _continuous_start(diagram, inputs, outputs, t, x, z, model, v)
+            if start_v is not None:
+                found = newton(lin.residual, start_v)
+                if found["converged"]:
+                    notes.append("the fixed point was searched from the equilibrium of the "
+                                 "loop with its holds taken as wires")
+        if not found["converged"]:
+            found = newton(lin.residual, v)
         newton_info = {"start": start, "converged": found["converged"],
                        "iterations": found["iterations"], "residual": found["residual"]}
         if found["converged"]:
@@ -173,15 +179,17 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
                          list(model.system.tables), model.dropped_states, check)
 
 
-def _continuous_start(diagram, inputs, outputs, t, x, z, model, v) -> np.ndarray:
+def _continuous_start(diagram, inputs, outputs, t, x, z, model, v) -> np.ndarray | None:
     """A start for the fixed point of the period map: the equilibrium of the loop with its
     holds taken as wires, with each hold at the value it samples there."""
     wired = EquationModel(diagram, inputs, outputs, None, t, x, z)
     try:
         _hold_as_wire(wired)
     except LinearizationError:
-        return v
+        return None
     found = newton(_Continuous(wired).residual, v[:wired.xs.numel()])
+    if not found["converged"]:
+        return None
     nx = found["v"].size
     held = np.asarray(model.g(found["v"], v[nx:], np.zeros(model.ws.numel()))).reshape(-1)
     return np.concatenate([found["v"], held])
