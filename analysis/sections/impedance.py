@@ -20,7 +20,16 @@ import control
 import numpy as np
 
 from ..impedance import cartesian_inertia, impedance_modes
-from .common import Context, Section, arm_part, fmt, matrix_text, plt, state_indices
+from .common import (
+    Context,
+    Section,
+    arm_part,
+    fmt,
+    matrix_text,
+    plt,
+    state_indices,
+    verdict,
+)
 
 GRID_POINTS = 241  # per axis of the (q2, q3) grid over [-pi, pi]
 RADIUS_BINS = 40
@@ -173,9 +182,15 @@ def impedance_section(ctx: Context) -> Section | None:
     q_op = np.asarray(arm.per_joint("q0"), dtype=float)
     if ctx.equilibrium:
         n = arm.n
-        ss, op, warns = ctx.linearize_at_rest(d0, [], [f"{robot}.q"])
-        if op.is_equilibrium:
-            q_op = op.state[state_indices(ss, robot, "q", n)]
+        ss, op, warns = ctx.linearize_at_rest(d0, [f"{robot}.tau_ext"], [f"{robot}.q"])
+        q_eq = op.state[state_indices(ss, robot, "q", n)]
+        if op.is_equilibrium and float(model.eval("w", q_eq)) < SINGULAR_W:
+            sec.note(f"The equilibrium found from the initial state, q = "
+                     f"{matrix_text(np.degrees(q_eq))} deg, is kinematically singular "
+                     f"(sqrt(det(J J^T)) = {fmt(float(model.eval('w', q_eq)), 3)} m^2): "
+                     "Lambda does not exist there; the initial state is used.")
+        elif op.is_equilibrium:
+            q_op = q_eq
             sec.text(f"Operating point: the equilibrium found from the initial state "
                      f"(|xdot| = {fmt(op.xdot_norm, 3)}).")
         else:
@@ -233,8 +248,9 @@ def impedance_section(ctx: Context) -> Section | None:
         if friction is not None:
             sec.text(f"Linearised {label} from {robot}.tau_ext to {robot}.x at rest at this q "
                      f"({where}): poles {poles_text}. The 2-DOF model "
-                     f"Lambda x'' + D x' + K x = 0 has the poles {model_text}, found among "
-                     f"them to {fmt(lin['match'], 2)} (relative); the rest, {rest_text}, "
+                     f"Lambda x'' + D x' + K x = 0 has the poles {model_text}; the nearest of "
+                     f"them differ from these by at most {fmt(lin['match'], 2)} (relative, "
+                     f"{verdict(lin['match'])}); the rest, {rest_text}, "
                      "belong to the self-motion, which the impedance does not stiffen (a "
                      f"double pole at 0; shown as 0 below |s| = {fmt(ZERO_POLE)}).")
         else:
