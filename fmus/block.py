@@ -125,6 +125,11 @@ class Fmu(ModelExchange, OpaqueBlock):
                              "export the model as FMI 2.0 or 3.0")
         self.md = md
         self.interface = self._choose_interface(interface)
+        if self.interface == "me" and md.numberOfEventIndicators:
+            raise ParamError(names["interface"], f"{self.fmu_path.name} has "
+                             f"{md.numberOfEventIndicators} event indicators, which Model "
+                             "Exchange in hrisim does not handle yet",
+                             "use interface: cs" if md.coSimulation else "")
         self.step = float(np.asarray(step).reshape(-1)[0])
         if self.interface == "cs" and not (math.isfinite(self.step) and self.step > 0):
             raise ParamError(names["step"], f"the communication step must be positive, got "
@@ -216,6 +221,7 @@ class Fmu(ModelExchange, OpaqueBlock):
         return self._binary
 
     def _set_inputs(self, u: dict) -> None:
+        """Co-Simulation: pass ``u`` before a step."""
         binary = self._binary
         if binary.nu:
             for port, sl in self._u_slices:
@@ -239,8 +245,9 @@ class Fmu(ModelExchange, OpaqueBlock):
         if self.interface == "cs":
             return self._y_ports
         self.check_state_set()
-        if u:
-            self._set_inputs(u)
+        if not self._binary.nx:
+            self.set_time_numeric(t)
+        self._pass_inputs(u)
         self._binary.read_outputs()
         return self._y_ports
 

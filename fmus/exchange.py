@@ -62,10 +62,14 @@ class TypedGroup:
         Where the group's elements sit in the exchanged vector, in the FMU's order.
     names : list of str
         The name of each element, for errors.
+    continuous : bool
+        Whether the variables have continuous variability (else discrete: Model Exchange
+        sets them only at events).
     """
 
-    def __init__(self, type_name, fmi_type: FmiType, references, positions, names):
-        self.type_name, self.type = type_name, fmi_type
+    def __init__(self, type_name, fmi_type: FmiType, references, positions, names,
+                 continuous=True):
+        self.type_name, self.type, self.continuous = type_name, fmi_type, continuous
         self.positions = np.asarray(positions, dtype=np.intp)
         self.names = names
         self.n_refs, self.n_values = len(references), len(self.positions)
@@ -77,23 +81,30 @@ class TypedGroup:
             info = np.iinfo(fmi_type.dtype)
             self.bounds = (float(info.min), float(info.max))
 
-    def store(self, values: np.ndarray) -> None:
-        """Convert ``values`` (the whole exchanged vector) into the buffer."""
+    def convert(self, values: np.ndarray) -> np.ndarray:
+        """The group's elements of ``values`` (the whole exchanged vector) in its type."""
         mine = values[self.positions]
         if self.type.kind == "float":
-            self.buffer[:self.n_values] = mine
-        elif self.type.kind == "bool":
-            self.buffer[:self.n_values] = mine > 0.5
-        else:
-            whole = np.rint(mine)
-            low, high = self.bounds
-            bad = ~((whole >= low) & (whole <= high))  # also catches NaN
-            if bad.any():
-                k = int(np.argmax(bad))
-                raise SimulationError(f"input '{self.names[k]}' = {mine[k]!r} cannot be passed "
-                                      f"as {self.type_name}: its range is {low:.0f} .. "
-                                      f"{high:.0f}")
-            self.buffer[:self.n_values] = whole
+            return mine.astype(self.type.dtype)
+        if self.type.kind == "bool":
+            return mine > 0.5
+        whole = np.rint(mine)
+        low, high = self.bounds
+        bad = ~((whole >= low) & (whole <= high))  # also catches NaN
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise SimulationError(f"input '{self.names[k]}' = {float(mine[k])!r} cannot be "
+                                  f"passed as {self.type_name}: its range is {low:.0f} .. "
+                                  f"{high:.0f}")
+        return whole
+
+    def store(self, values: np.ndarray) -> None:
+        """Convert ``values`` into the buffer."""
+        self.buffer[:self.n_values] = self.convert(values)
+
+    def differs(self, values: np.ndarray) -> bool:
+        """Whether ``values`` converted differ from the buffer."""
+        return not np.array_equal(self.buffer[:self.n_values], self.convert(values))
 
     def load(self, values: np.ndarray) -> None:
         """Copy the buffer, as floats, into its places in ``values``."""
@@ -101,13 +112,16 @@ class TypedGroup:
 
 
 def typed_groups(variables, sizes, types: dict[str, FmiType]) -> list[TypedGroup]:
-    """``variables`` (with ``sizes`` elements each, laid out one after the other) by type."""
-    by_type: dict[str, tuple[list, list, list]] = {}
+    """``variables`` (with ``sizes`` elements each, laid out one after the other) by type
+    and by variability (continuous or not)."""
+    by_type: dict[tuple[str, bool], tuple[list, list, list]] = {}
     start = 0
     for v, size in zip(variables, sizes):
-        refs, positions, names = by_type.setdefault(v.type, ([], [], []))
+        key = (v.type, v.variability == "continuous")
+        refs, positions, names = by_type.setdefault(key, ([], [], []))
         refs.append(v.valueReference)
         positions.extend(range(start, start + size))
         names.extend([v.name] if size == 1 else [f"{v.name}[{i + 1}]" for i in range(size)])
         start += size
-    return [TypedGroup(name, types[name], *members) for name, members in by_type.items()]
+    return [TypedGroup(name, types[name], *members, continuous=continuous)
+            for (name, continuous), members in by_type.items()]

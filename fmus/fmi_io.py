@@ -227,6 +227,7 @@ class FmiInstance:
             fmu.component = None
             self.fail(f"{self.PREFIX}Instantiate", None)
         self._c = fmu.component
+        self._discrete_unset = True  # the discrete inputs are at their start values
         for variable, values in starts:
             self._set_start(variable, values)
         self._enter_initialization(t0)
@@ -252,14 +253,25 @@ class FmiInstance:
     def _string_count(self) -> tuple:
         return ()
 
-    def set_inputs(self) -> None:
-        """Pass ``u`` to the FMU."""
+    def set_inputs(self, continuous_only: bool = False) -> bool:
+        """Pass ``u`` to the FMU.
+
+        With ``continuous_only`` (Model Exchange in continuous-time mode) the discrete
+        inputs are left as they are; returns whether one of them differs from ``u`` (it
+        must then be passed at an event)."""
         u, c = self.u, self._c
+        pending = False
         for fn, group, args in self._setters:
+            if continuous_only and not group.continuous:
+                pending = pending or self._discrete_unset or group.differs(u)
+                continue
             group.store(u)
             status = fn(c, *args)
             if status > _FMI_WARNING:
                 self.fail(f"{self.PREFIX}Set{group.type.suffix} (inputs)", status)
+        if not continuous_only:
+            self._discrete_unset = False
+        return pending
 
     def read_outputs(self, into: np.ndarray | None = None) -> None:
         """Read the FMU's outputs into ``y`` (or ``into``)."""

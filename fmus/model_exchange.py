@@ -20,6 +20,10 @@ derivatives.  Events, in the order of the FMI standard:
 continuous states when the FMU reports valuesOfContinuousStatesChanged, returns to
 continuous-time mode and returns the states to continue from.  An FMU that asks to
 terminate stops the run with an error that names it.
+
+Discrete inputs (variability discrete) change only at events: when one differs from what
+the FMU has, the block handles an event at that time to pass it (an FMU whose continuous
+states jump at such an event is refused, as the integrator's state would be stale).
 """
 
 from __future__ import annotations
@@ -27,20 +31,26 @@ from __future__ import annotations
 import numpy as np
 
 from hrisim.core.block import ParamError
+from hrisim.core.errors import SimulationError
 
 
 class ModelExchange:
     """The Model Exchange part of the `Fmu` block (needs its ``_binary`` and
-    ``_set_inputs``)."""
+    ``_u_slices``)."""
 
     def start_model_exchange(self, t0: float) -> None:
         """After initialisation: the event iteration, then continuous-time mode."""
         binary = self._binary
         self._next_time = binary.update_discrete_states().next_time
+        if self._next_time is not None:
+            raise ParamError(self._param_names["interface"], f"FMU block '{self.name}': the "
+                             "FMU has time events, which Model Exchange in hrisim does not "
+                             "handle yet", "use interface: cs")
         binary.enter_continuous_time_mode()
         if binary.nx:
             self.d.x0[:] = binary.read_states()
         self._state_set = False
+        self._time = t0
 
     @property
     def n_event_indicators(self) -> int:
@@ -56,18 +66,23 @@ class ModelExchange:
     def set_state_numeric(self, t: float, x) -> None:
         """Set the FMU's time and continuous states (before :meth:`output_numeric`)."""
         self._binary.set_time_and_states(t, x)
+        self._time = t
         self._state_set = True
+
+    def set_time_numeric(self, t: float) -> None:
+        """Set the time of an FMU without continuous states."""
+        if t != self._time:
+            self._binary.call("SetTime", t)
+            self._time = t
 
     def derivative_numeric(self, t: float, u: dict) -> np.ndarray:
         """The state derivatives at the time and state set last, with inputs ``u``."""
-        if u:
-            self._set_inputs(u)
+        self._pass_inputs(u)
         return self._binary.read_derivatives().copy()
 
     def event_indicators_numeric(self, t: float, u: dict) -> np.ndarray:
         """The event indicators at the time and state set last, with inputs ``u``."""
-        if u:
-            self._set_inputs(u)
+        self._pass_inputs(u)
         return self._binary.read_event_indicators().copy()
 
     def next_event_time(self) -> float | None:
@@ -77,20 +92,40 @@ class ModelExchange:
     def completed_step_numeric(self, t: float, x, u: dict) -> bool:
         """An integrator step to (t, x) was accepted; True when the FMU wants an event now."""
         self.set_state_numeric(t, x)
-        if u:
-            self._set_inputs(u)
+        self._pass_inputs(u)
         return self._binary.completed_integrator_step()
 
     def event_numeric(self, t: float, x, u: dict) -> np.ndarray:
         """Handle an event at (t, x) with inputs ``u``; returns the states after it."""
-        binary = self._binary
         self.set_state_numeric(t, x)
-        if u:
-            self._set_inputs(u)
+        self._pass_inputs(u)
+        if self._event_iteration(t):
+            return self._binary.read_states().copy()
+        return np.array(x, dtype=float)
+
+    def _event_iteration(self, t: float) -> bool:
+        """Event mode with every input passed, the event iteration, continuous-time mode;
+        True when the continuous states changed."""
+        binary = self._binary
         binary.enter_event_mode()
+        binary.set_inputs()
         update = binary.update_discrete_states()
         self._next_time = update.next_time
         binary.enter_continuous_time_mode()
-        if update.states_changed and binary.nx:
-            return binary.read_states().copy()
-        return np.array(x, dtype=float)
+        return update.states_changed and binary.nx > 0
+
+    def _pass_inputs(self, u: dict) -> bool:
+        """Continuous-time mode: pass ``u``; a changed discrete input is passed at an event
+        (at the time set last).  True when that happened."""
+        binary = self._binary
+        if not (binary.nu and u):
+            return False
+        for port, sl in self._u_slices:
+            binary.u[sl] = u[port]
+        if not binary.set_inputs(continuous_only=True):
+            return False
+        if self._event_iteration(self._time):
+            raise SimulationError(f"FMU block '{self.name}': its continuous states jump when a "
+                                  f"discrete input changes (t = {self._time:.9g} s), which "
+                                  "hrisim does not integrate")
+        return True

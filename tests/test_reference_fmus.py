@@ -170,3 +170,99 @@ def test_roberts_cs_matches_fmpy(tmp_path):
     for i, name in enumerate(("y1", "y2", "y3")):  # grouped into the port y
         np.testing.assert_allclose(result["fmu.y"][at, i], expected[name], rtol=1e-12,
                                    atol=1e-12)
+
+
+# -- Model Exchange against closed-form answers ------------------------------------------------
+ACCURATE = {"method": "scipy", "scipy_method": "DOP853", "rtol": 1e-10, "atol": 1e-12}
+
+
+def run_me(tmp_path, version, name, t_end, log_step, wires=None, **block):
+    """Run the FMU in Model Exchange (with Constant sources for ``wires``: port -> value)."""
+    fmu = fmu_path(version, name)
+    blocks = {"fmu": {"type": "Fmu", "path": str(fmu), "interface": "me", **block}}
+    connections = []
+    for k, (port, value) in enumerate((wires or {}).items()):
+        blocks[f"c{k}"] = {"type": "Constant", "value": value}
+        connections.append(f"c{k}.y -> fmu.{port}")
+    path = tmp_path / f"{version}_{name}_me.yaml"
+    path.write_text(yaml.safe_dump({
+        "blocks": blocks, "connections": connections,
+        "solver": {"t_end": t_end, "log_step": log_step, **ACCURATE}}))
+    return load(path).simulate()
+
+
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_me_dahlquist_is_the_exponential(version, tmp_path):
+    result = run_me(tmp_path, version, "Dahlquist", 10.0, 0.1)
+    np.testing.assert_allclose(result["fmu.x"][:, 0], np.exp(-result.time), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_me_van_der_pol_matches_fmpy_cvode(version, tmp_path):
+    from fmpy import simulate_fmu
+
+    fmu = fmu_path(version, "VanDerPol")
+    expected = simulate_fmu(str(fmu), fmi_type="ModelExchange", solver="CVode",
+                            relative_tolerance=1e-10, stop_time=20.0, output_interval=0.1)
+    result = run_me(tmp_path, version, "VanDerPol", 20.0, 0.1)
+    at = np.searchsorted(result.time, expected["time"] - 1e-9)
+    np.testing.assert_allclose(result.time[at], expected["time"], rtol=0, atol=1e-9)
+    for name in ("x0", "x1"):
+        np.testing.assert_allclose(result[f"fmu.{name}"][at, 0], expected[name], rtol=0,
+                                   atol=1e-6)
+
+
+def test_me_feedthrough_passes_each_type_through(tmp_path):
+    wires = {"Float64_continuous_input": 0.25, "Float32_continuous_input": 0.1,
+             "Int8_input": -3.4, "UInt8_input": 200.5, "Int16_input": 1234.6,
+             "UInt16_input": 7.5, "Int32_input": 2.6, "UInt32_input": 4e9,
+             "Int64_input": -2.0**40, "UInt64_input": 2.0**52, "Boolean_input": 0.7,
+             "Enumeration_input": 2}
+    result = run_me(tmp_path, "fmi3", "Feedthrough", 0.2, 0.1, wires)
+    expected = {"Float64_continuous_output": 0.25,
+                "Float32_continuous_output": float(np.float32(0.1)),
+                "Int8_output": -3, "UInt8_output": 200, "Int16_output": 1235,
+                "UInt16_output": 8, "Int32_output": 3, "UInt32_output": 4e9,
+                "Int64_output": -2.0**40, "UInt64_output": 2.0**52, "Boolean_output": 1,
+                "Enumeration_output": 2}  # rounded to nearest, halves to even
+    for port, value in expected.items():
+        assert np.all(result[f"fmu.{port}"][:, 0] == value), port
+
+
+def test_me_feedthrough_fmi2_and_an_unwired_integer_port(tmp_path):
+    """Only the Real input is wired; the Integer and Boolean inputs keep their start values."""
+    result = run_me(tmp_path, "fmi2", "Feedthrough", 0.2, 0.1,
+                    {"Float64_continuous_input": -1.5})
+    assert np.all(result["fmu.Float64_continuous_output"][:, 0] == -1.5)
+    assert np.all(result["fmu.Int32_output"][:, 0] == 0)
+    assert np.all(result["fmu.Boolean_output"][:, 0] == 0)
+    result = run_me(tmp_path, "fmi2", "Feedthrough", 0.2, 0.1,
+                    {"Int32_input": -7.2, "Boolean_input": 0.4})
+    assert np.all(result["fmu.Int32_output"][:, 0] == -7)
+    assert np.all(result["fmu.Boolean_output"][:, 0] == 0)  # true only above 0.5
+
+
+def test_an_input_outside_its_type_is_refused_by_name(tmp_path):
+    from hrisim.core.errors import SimulationError
+
+    with pytest.raises(SimulationError, match=r"input 'UInt8_input' = 300.0 cannot be passed "
+                       r"as UInt8: its range is 0 \.\. 255"):
+        run_me(tmp_path, "fmi3", "Feedthrough", 0.2, 0.1, {"UInt8_input": 300})
+
+
+def test_me_state_space_matches_its_matrices(tmp_path):
+    from scipy.linalg import expm
+
+    A = np.array([[-1.0, 2.0, 0.0], [-2.0, -1.0, 0.0], [0.0, 0.0, -0.5]])
+    B = np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 1.0, 1.0]])
+    C = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+    D = np.diag([0.5, 0.0, 0.0])
+    u = np.array([1.0, -2.0, 3.0])
+    starts = {"A": A.reshape(-1).tolist(), "B": B.reshape(-1).tolist(),
+              "C": C.reshape(-1).tolist(), "D": D.reshape(-1).tolist()}
+    result = run_me(tmp_path, "fmi3", "StateSpace", 3.0, 0.1, {"u": u.tolist()},
+                    start_values=starts)
+    assert result["fmu.y"].shape[1] == 3  # the array y is one port of its size
+    for t, y in zip(result.time, result["fmu.y"]):
+        x = np.linalg.solve(A, (expm(A * t) - np.eye(3)) @ B @ u)  # x(0) = 0
+        np.testing.assert_allclose(y, C @ x + D @ u, rtol=0, atol=1e-6)
