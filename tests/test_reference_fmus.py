@@ -2,7 +2,8 @@
 
 Co-Simulation runs are checked against each FMU's own reference output (its ``*_out.csv``,
 made by the Reference FMUs' Co-Simulation: fixed steps, forward Euler), Model Exchange runs
-against closed-form answers or an independent integration.
+against closed-form answers or an independent integration.  The FMUs are foreign code, so
+the diagrams are loaded as trusted.
 """
 
 import csv
@@ -95,7 +96,7 @@ def test_cs_matches_the_reference_output(version, name, tmp_path):
     times = np.array([float(r[0]) for r in rows])
     step = cs_step(fmu, times)
     result = load(write_diagram(tmp_path, fmu, float(times[-1]), step, interface="cs",
-                                step=step)).simulate()
+                                step=step), trust=True).simulate()
     at = np.searchsorted(result.time, times - 1e-9)
     np.testing.assert_allclose(result.time[at], times, rtol=0, atol=1e-9)
     ports = make_block("Fmu", path=str(fmu), interface="cs").d.outputs
@@ -147,7 +148,7 @@ def test_string_start_values_reach_the_fmu(version):
 def test_clocks_fmu_is_refused_clearly(tmp_path):
     fmu = fmu_path("fmi3", "Clocks")
     with pytest.raises(DiagramError) as info:
-        load(write_diagram(tmp_path, fmu, 1.0, 0.1))
+        load(write_diagram(tmp_path, fmu, 1.0, 0.1), trust=True)
     message = str(info.value)
     assert "fmu.path" in message and "Scheduled Execution" in message
     assert "neither a Co-Simulation nor a Model Exchange interface" in message
@@ -164,7 +165,7 @@ def test_roberts_cs_matches_fmpy(tmp_path):
     expected = simulate_fmu(str(fmu), fmi_type="CoSimulation", start_time=0.0,
                             stop_time=t_end, step_size=step, output_interval=step)
     result = load(write_diagram(tmp_path, fmu, t_end, step, interface="cs",
-                                step=step)).simulate()
+                                step=step), trust=True).simulate()
     at = np.searchsorted(result.time, expected["time"] - 1e-9)
     np.testing.assert_allclose(result.time[at], expected["time"], rtol=0, atol=1e-9)
     for i, name in enumerate(("y1", "y2", "y3")):  # grouped into the port y
@@ -188,7 +189,7 @@ def run_me(tmp_path, version, name, t_end, log_step, wires=None, **block):
     path.write_text(yaml.safe_dump({
         "blocks": blocks, "connections": connections,
         "solver": {"t_end": t_end, "log_step": log_step, **ACCURATE}}))
-    return load(path).simulate()
+    return load(path, trust=True).simulate()
 
 
 @pytest.mark.parametrize("version", ["fmi2", "fmi3"])
