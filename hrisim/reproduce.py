@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis import metrics
+
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 
 
@@ -98,20 +100,6 @@ def _log(d, names) -> list[str]:
     return out
 
 
-def _settling(t, err, band=0.02) -> float:
-    scale = np.max(np.abs(err[0])) or 1.0
-    outside = np.nonzero(np.max(np.abs(err), axis=1) > band * scale)[0]
-    return float(t[outside[-1]]) if outside.size else 0.0
-
-
-def _overshoot(err) -> float:
-    """Largest excursion past the target along the initial error, in % of the initial error:
-    max_t (-e(t) . e(0)) / |e(0)|^2."""
-    e0 = err[0]
-    scale = float(e0 @ e0)
-    return float(100 * max(0.0, np.max(-(err @ e0)) / scale)) if scale > 1e-18 else 0.0
-
-
 def merits(fig: Figure, d, res) -> dict:
     """Figures of merit of one run."""
     t = res.time
@@ -121,26 +109,24 @@ def merits(fig: Figure, d, res) -> dict:
         q_des = np.asarray(d.blocks["pd"].p["q_des"]) if "pd" in d.blocks and \
             "pd" not in d.disabled else None
         if q_des is not None:
-            err = q - np.broadcast_to(q_des, q.shape)
-            out["overshoot_%"] = _overshoot(err)
-            out["settling_2%_s"] = _settling(t, err)
-            out["final_error_deg"] = float(np.degrees(np.max(np.abs(err[-1]))))
+            out["overshoot_%"] = metrics.overshoot_along_initial_error(q, q_des)
+            out["settling_2%_s"] = metrics.settling_time(t, q, q_des)
+            out["final_error_deg"] = float(np.degrees(metrics.final_error(q, q_des, np.inf)))
         out["final_q_deg"] = np.degrees(q[-1]).round(2).tolist()
     if fig.kind in ("cartesian", "nullspace", "observer"):
         x = res["robot.x"]
         x_des = np.asarray(d.blocks["impedance"].p["x_des"]).reshape(-1)
-        err = x - x_des
         if fig.kind != "observer":
-            out["overshoot_%"] = _overshoot(err)
-            past = np.where(np.sign(err) == -np.sign(err[0]), np.abs(err), 0.0)
-            out["axis_overshoot_mm"] = (1e3 * past.max(axis=0)).round(1).tolist()
-            out["settling_2%_s"] = _settling(t, err)
+            out["overshoot_%"] = metrics.overshoot_along_initial_error(x, x_des)
+            axis_overshoot = metrics.overshoot_per_axis(x, x_des)[0]
+            out["axis_overshoot_mm"] = (1e3 * np.asarray(axis_overshoot)).round(1).tolist()
+            out["settling_2%_s"] = metrics.settling_time(t, x, x_des)
         out["final_x_m"] = x[-1].round(4).tolist()
-        out["final_error_mm"] = float(1e3 * np.linalg.norm(err[-1]))
+        out["final_error_mm"] = float(1e3 * metrics.final_error(x, x_des))
     if fig.kind in ("cartesian", "nullspace"):
         m_kin = res["robot.m_kin"][:, 0]
         out["initial_m_kin"] = float(m_kin[0])
-        out["min_m_kin"] = float(np.min(m_kin))
+        out["min_m_kin"] = metrics.minimum(m_kin)
         out["final_m_kin"] = float(m_kin[-1])
     if fig.kind == "nullspace":
         alpha = float(np.asarray(d.blocks["nullspace"].p["alpha"]))
@@ -158,17 +144,14 @@ def _observer_merits(d, res) -> dict:
     t, r, true = res.time, res["observer.r"], res["contact.tau_ext"]
     t_on = float(np.asarray(d.blocks["contact"].p["t_on"]))
     before = t < t_on
-    level = np.max(np.abs(true[-1]))
-    threshold = 0.5 * level
-    above = np.max(np.abs(r), axis=1) > threshold
-    after = np.nonzero(above & ~before)[0]
-    alarms = int(np.count_nonzero(np.diff(above[before].astype(int)) == 1) + above[0])
+    threshold = 0.5 * np.max(np.abs(true[-1]))
+    found = metrics.detection(t, r, threshold, t_on)
     return {
         "threshold_Nm": float(threshold),
         "residual_std_before_contact_Nm": np.std(r[before & (t > 0.1)], axis=0).round(4).tolist(),
         "max_residual_before_contact_Nm": float(np.max(np.abs(r[before]))),
-        "detection_delay_s": float(t[after[0]] - t_on) if after.size else None,
-        "false_alarms": alarms,
+        "detection_delay_s": found.delay,
+        "false_alarms": found.false_alarms,
     }
 
 
@@ -291,14 +274,14 @@ def _reactions(load, path: Path, out_dir: Path, progress) -> dict:
                          progress=progress)
         force = np.linalg.norm(res["contact.F"], axis=1)
         t = res.time
-        touching = force > 1e-6
+        touching = force > metrics.FLOOR
         first = t[np.argmax(touching)] if touching.any() else None
         t_detect = float(res["monitor.t_detect"][-1, 0]) if "monitor.t_detect" in res else -1
         rows.append({
             "strategy": strategy,
-            "peak_force_N": float(force.max()),
+            "peak_force_N": metrics.peak_norm(res["contact.F"]),
             "final_force_N": float(force[-1]),
-            "contact_duration_s": float(np.count_nonzero(touching) * (t[1] - t[0])),
+            "contact_duration_s": metrics.time_above(t, res["contact.F"]),
             "detection_after_contact_s": (t_detect - first) if first is not None and
             t_detect >= 0 else None})
         ax.plot(t, force, label=strategy)

@@ -1,0 +1,214 @@
+"""Figures of merit of a run: pure functions of sampled signals and their time vector.
+
+Every function takes plain arrays: ``t`` of shape (n,) in seconds, strictly increasing, and
+signals of shape (n,) or (n, m) (one column per axis, joint or channel); targets broadcast
+against one sample. Nothing here simulates or reads a diagram, so ``hrisim reproduce``,
+``hrisim analyze``, ``hrisim sweep`` and anything that plots results compute the same numbers.
+
+A figure that a run does not define is ``None``, never a stand-in value: a signal that has
+not settled by the end of the run has no settling time (not the run length), a percentage of
+an initial error that is practically zero is not given, a residual that never crosses its
+threshold has no detection delay.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FLOOR = 1e-6  # an initial error below FLOOR times the signal's scale counts as no error
+
+
+def _columns(y) -> np.ndarray:
+    y = np.asarray(y, dtype=float)
+    return y.reshape(len(y), -1)
+
+
+def error(y, target) -> np.ndarray:
+    """e(t) = y(t) - target, as an (n, m) array."""
+    y = _columns(y)
+    return y - np.broadcast_to(np.asarray(target, dtype=float).reshape(-1), y.shape)
+
+
+def _scale(y, target) -> float:
+    """max(|y(t)|, |target|) over every sample and axis: what 'practically zero' refers to."""
+    return float(max(np.max(np.abs(_columns(y))), np.max(np.abs(np.asarray(target, float)))))
+
+
+def overshoot_per_axis(y, target, floor: float = FLOOR) -> tuple[list, list]:
+    """Excursion past the target along each axis.
+
+    With e_i(t) = y_i(t) - target_i and s_i = sign(e_i(0))::
+
+        overshoot_i  = max(0, max_t (-s_i e_i(t)))          (units of y)
+        percent_i    = 100 overshoot_i / |e_i(0)|
+
+    An axis whose initial error |e_i(0)| is at most ``floor`` times the signal's scale
+    (max |y|, |target|) has no side to pass: its overshoot is its largest excursion
+    max_t |e_i(t)| and its percentage is ``None``.
+
+    Returns
+    -------
+    (overshoot per axis, percent per axis or None)
+    """
+    e = error(y, target)
+    e0 = e[0]
+    small = np.abs(e0) <= floor * _scale(y, target)
+    past = np.max(-np.sign(e0) * e, axis=0).clip(min=0.0)
+    units = np.where(small, np.max(np.abs(e), axis=0), past)
+    percent = [None if s else float(100 * u / abs(a)) for s, u, a in zip(small, units, e0)]
+    return units.tolist(), percent
+
+
+def overshoot_along_initial_error(y, target, floor: float = FLOOR) -> float | None:
+    """Largest excursion past the target along the initial error, in % of that error::
+
+        100 max(0, max_t (-e(t) . e(0))) / |e(0)|^2
+
+    ``None`` when |e(0)| is at most ``floor`` times the signal's scale.
+    """
+    e = error(y, target)
+    e0 = e[0]
+    norm2 = float(e0 @ e0)
+    if np.sqrt(norm2) <= floor * _scale(y, target):
+        return None
+    return float(100 * max(0.0, float(np.max(-(e @ e0)))) / norm2)
+
+
+def settling_time(t, y, target, band: float = 0.02, floor: float = FLOOR) -> float | None:
+    """The time from which the error stays within ``band`` of the initial error to the end.
+
+    Inside at sample k means max_i |e_i(t_k)| <= band max_i |e_i(0)|. The settling time is
+    the first t_k after the last sample outside (t_0 when no sample is outside). ``None`` when
+    the last sample is outside (not settled by the end of the run) or when the initial error
+    is at most ``floor`` times the signal's scale (nothing to settle from).
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.max(np.abs(error(y, target)), axis=1)
+    if e[0] <= floor * _scale(y, target):
+        return None
+    outside = np.nonzero(e > band * e[0])[0]
+    if not outside.size:
+        return float(t[0])
+    last = outside[-1]
+    return None if last == len(t) - 1 else float(t[last + 1])
+
+
+def rise_time(t, y, target, low: float = 0.1, high: float = 0.9,
+              floor: float = FLOOR) -> float | None:
+    """Time to go from ``low`` to ``high`` of the way to the target, along the initial error.
+
+    The progress s(t) = 1 - e(t) . e(0) / |e(0)|^2 is 0 at the start and 1 at the target;
+    the rise time is t(s >= high) - t(s >= low), each the first sample reaching it. ``None``
+    when s never reaches ``high`` or the initial error is at most ``floor`` times the scale.
+    """
+    t = np.asarray(t, dtype=float)
+    e = error(y, target)
+    e0 = e[0]
+    norm2 = float(e0 @ e0)
+    if np.sqrt(norm2) <= floor * _scale(y, target):
+        return None
+    s = 1.0 - (e @ e0) / norm2
+    if not np.any(s >= high):
+        return None
+    return float(t[np.argmax(s >= high)] - t[np.argmax(s >= low)])
+
+
+def final_error(y, target, norm: float = 2) -> float:
+    """|e(t_end)|, the ``norm`` (2: Euclidean, ``np.inf``: largest axis) of the last error."""
+    return float(np.linalg.norm(error(y, target)[-1], ord=norm))
+
+
+def peak_abs(y) -> list[float]:
+    """max_t |y_i(t)| per channel (peak torque per joint; max() of it is the overall peak)."""
+    return np.max(np.abs(_columns(y)), axis=0).tolist()
+
+
+def rms(t, y) -> list[float]:
+    """Root mean square per channel over the run, by the trapezoidal rule::
+
+        rms_i = sqrt( (1 / (t_end - t_0)) integral y_i(t)^2 dt )
+    """
+    t = np.asarray(t, dtype=float)
+    y2 = _columns(y) ** 2
+    integral = np.sum(0.5 * (y2[1:] + y2[:-1]) * np.diff(t)[:, None], axis=0)
+    return np.sqrt(integral / (t[-1] - t[0])).tolist()
+
+
+def minimum(y) -> float:
+    """min_t y(t) over every sample and channel (e.g. the least manipulability m_kin)."""
+    return float(np.min(np.asarray(y, dtype=float)))
+
+
+def peak_norm(y) -> float:
+    """max_t |y(t)|, the Euclidean norm of each sample (e.g. peak contact force)."""
+    return float(np.max(np.linalg.norm(_columns(y), axis=1)))
+
+
+def time_above(t, y, floor: float = FLOOR) -> float:
+    """Time with |y(t)| > floor (e.g. time in contact), each sample held to the next::
+
+        sum_k (t_k+1 - t_k) [ |y(t_k)| > floor ]
+    """
+    t = np.asarray(t, dtype=float)
+    on = np.linalg.norm(_columns(y), axis=1)[:-1] > floor
+    return float(np.sum(np.diff(t)[on]))
+
+
+@dataclass(frozen=True)
+class Detection:
+    """What a threshold detector made of a residual: the delay after the event (s, ``None``
+    when never detected after it), false alarms before it (count) and their rate (1/s,
+    ``None`` when there is no time before the event)."""
+
+    delay: float | None
+    false_alarms: int
+    false_alarm_rate: float | None
+
+
+def detector_state(r, threshold, release=None, latch: bool = False) -> np.ndarray:
+    """The collision monitor's state at each sample, from the residual r (n, m).
+
+    Set at sample k when any_i |r_i| > threshold_i; cleared when all_i |r_i| < release_i
+    (``release`` defaults to ``threshold``); never cleared when ``latch``. Equivalently, set at
+    k when some j <= k is above the threshold and, unless latched, no sample in (j, k] is
+    below the release level.
+    """
+    magnitude = np.abs(_columns(r))
+    threshold = np.asarray(threshold, dtype=float).reshape(-1)
+    release = threshold if release is None else np.asarray(release, dtype=float).reshape(-1)
+    if np.any(release > threshold):
+        raise ValueError("release must not exceed the threshold")
+    index = np.arange(len(magnitude))
+    last_above = np.maximum.accumulate(np.where(np.any(magnitude > threshold, axis=1),
+                                                index, -1))
+    if latch:
+        return last_above >= 0
+    last_below = np.maximum.accumulate(np.where(np.all(magnitude < release, axis=1), index, -1))
+    return (last_above >= 0) & (last_above > last_below)
+
+
+def detection(t, r, threshold, t_event: float | None, release=None,
+              latch: bool = False) -> Detection:
+    """Detection delay and false alarms of :func:`detector_state` for an event at ``t_event``.
+
+    - delay = t_k - t_event for the first sample t_k >= t_event at which the detector is set
+      (0 when an alarm raised before the event is still set then);
+    - false alarms = the onsets (clear to set, or set at the first sample) at t_k < t_event;
+    - false-alarm rate = false alarms / (t_event - t_0).
+
+    ``t_event=None`` (no event in the run) makes every onset a false alarm over the whole run.
+    """
+    t = np.asarray(t, dtype=float)
+    state = detector_state(r, threshold, release, latch)
+    onsets = state & ~np.concatenate([[False], state[:-1]])
+    before = np.ones(len(t), bool) if t_event is None else t < t_event
+    count = int(np.count_nonzero(onsets & before))
+    window = float((t[-1] if t_event is None else t_event) - t[0])
+    rate = count / window if window > 0 else None
+    delay = None
+    if t_event is not None:
+        hits = np.nonzero(state & ~before)[0]
+        delay = float(t[hits[0]] - t_event) if hits.size else None
+    return Detection(delay, count, rate)
