@@ -378,3 +378,61 @@ def test_a_diagram_loaded_again_from_a_trusted_one_keeps_the_trust():
     # the callback, which has no equations
     with pytest.raises(LinearizationError, match="cb is evaluated in Python"):
         linearize(d, at={"affine.a": 5.0})
+
+
+def _load_in_worker(path: str, decision: Trust) -> str:
+    """A worker process: loads with the decision it was given, nothing of its own."""
+    try:
+        hrisim.load(path, trust=decision)
+    except UntrustedCode:
+        return "refused"
+    return "loaded"
+
+
+def test_a_worker_inherits_the_users_decision(user_code):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    folder, name = user_code
+    path = str(diagram_with(folder, name, "imports"))
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert pool.submit(_load_in_worker, path, Trust()).result() == "refused"
+        assert not (folder / "MARKER").exists()
+        decision = Trust(False, (str(folder),), "trust.yaml")
+        assert pool.submit(_load_in_worker, path, decision).result() == "loaded"
+    assert (folder / "MARKER").exists()
+
+
+def test_code_set_from_a_parameter_file_outside_the_trusted_folder_is_refused(tmp_path):
+    """Trusting a diagram's folder does not extend to a parameter file elsewhere that
+    chooses the code (here the function of a PythonFunction)."""
+    project, shared = tmp_path / "project", tmp_path / "shared"
+    project.mkdir(), shared.mkdir()
+    (shared / "params.yaml").write_text('cb: {function: "os:system"}\n')
+    path = project / "d.yaml"
+    path.write_text("parameters: [../shared/params.yaml]\nblocks:\n"
+                    "  c: {type: Constant, value: 1.0}\n"
+                    "  cb: {type: PythonFunction, function: 'math:cos', inputs: {x: 1},\n"
+                    "       outputs: {y: 1}}\nconnections:\n  - c.y -> cb.x\n")
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(path, trust=Trust(False, (str(project),)))
+    assert "shared/params.yaml:1: cb: untrusted: Python module 'os'" in str(info.value)
+    both = hrisim.load(path, trust=Trust(False, (str(project), str(shared))))
+    assert both.blocks["cb"].function is os.system
+
+
+def test_an_untrusted_diagram_cannot_choose_the_code_of_a_trusted_subsystem(tmp_path):
+    trusted, other = tmp_path / "trusted", tmp_path / "other"
+    trusted.mkdir(), other.mkdir()
+    (trusted / "inner.yaml").write_text(
+        "blocks:\n  c: {type: Constant, value: 1.0}\n"
+        "  cb: {type: PythonFunction, function: 'math:cos', inputs: {x: 1}, outputs: {y: 1}}\n"
+        "connections:\n  - c.y -> cb.x\nports: {outputs: {y: cb.y}}\n")
+    outer = other / "outer.yaml"
+    outer.write_text(f"blocks:\n  sub: {{type: Subsystem, diagram: {trusted / 'inner.yaml'},\n"
+                     "        cb.function: 'os:system'}\n")
+    decision = Trust(False, (str(trusted),))
+    hrisim.load(trusted / "inner.yaml", trust=decision)  # the subsystem on its own is trusted
+    with pytest.raises(UntrustedCode) as info:
+        hrisim.load(outer, trust=decision)
+    assert f"{outer}:2: sub.cb: untrusted: Python module 'os'" in str(info.value)

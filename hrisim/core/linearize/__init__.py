@@ -100,7 +100,8 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     inputs : input ports ``block.port`` where a perturbation enters
     outputs : output ports ``block.port``
     at : None (the initial state), ``{"block.param": value}`` (the initial state with these
-        parameter values) or a time T in seconds (the state at T on the trajectory)
+        parameter values), a time T in seconds (the state at T on the trajectory) or the
+        :class:`OperatingPoint` of another linearisation of this diagram
     equilibrium : solve for the equilibrium (the fixed point of the period map) from there;
         done anyway when a time-varying source had to be frozen
     loop : ``block.port`` where a loop is opened (an input port, or an output port and all
@@ -118,7 +119,9 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     if not isinstance(diagram, Diagram):
         diagram = load(Path(diagram))
     how, t, x, z = "initial", 0.0, None, None
-    if isinstance(at, dict) and at:
+    if isinstance(at, OperatingPoint):
+        how, t, x, z = at.how, at.t, at.x, at.z
+    elif isinstance(at, dict) and at:
         diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at},
                        trust=diagram.trust)
         how = "at"
@@ -145,10 +148,16 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     start = how
     newton_info = None
     if equilibrium:
-        found = newton(lin.residual, v)
-        if sched and not found["converged"]:
-            found = newton(lin.residual, _continuous_start(diagram, inputs, outputs, t, x, z,
-                                                           model, v))
+        found = {"converged": False}
+        if sched:  # a rest point of the loop with its holds as wires is a fixed point
+            start_v = _continuous_start(diagram, inputs, outputs, t, x, z, model, v)
+            if start_v is not None:
+                found = newton(lin.residual, start_v)
+                if found["converged"]:
+                    notes.append("the fixed point was searched from the equilibrium of the "
+                                 "loop with its holds taken as wires")
+        if not found["converged"]:
+            found = newton(lin.residual, v)
         newton_info = {"start": start, "converged": found["converged"],
                        "iterations": found["iterations"], "residual": found["residual"]}
         if found["converged"]:
@@ -171,15 +180,17 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
                          list(model.system.tables), model.dropped_states, check)
 
 
-def _continuous_start(diagram, inputs, outputs, t, x, z, model, v) -> np.ndarray:
+def _continuous_start(diagram, inputs, outputs, t, x, z, model, v) -> np.ndarray | None:
     """A start for the fixed point of the period map: the equilibrium of the loop with its
     holds taken as wires, with each hold at the value it samples there."""
     wired = EquationModel(diagram, inputs, outputs, None, t, x, z)
     try:
         _hold_as_wire(wired)
     except LinearizationError:
-        return v
+        return None
     found = newton(_Continuous(wired).residual, v[:wired.xs.numel()])
+    if not found["converged"]:
+        return None
     nx = found["v"].size
     held = np.asarray(model.g(found["v"], v[nx:], np.zeros(model.ws.numel()))).reshape(-1)
     return np.concatenate([found["v"], held])
