@@ -22,10 +22,11 @@ more.  FMUs with different steps exchange at their own points and read the lates
 outputs of the others.  An algebraic loop of FMUs with direct feedthrough is refused when
 the diagram is checked, as every algebraic loop is.
 
-Gauss-Seidel (``master: gauss-seidel`` on the diagram's solver) steps the FMUs one after
-another instead: FMUs without direct feedthrough first, then the others in execution order;
-each one's inputs are set from the outputs the FMUs before it reached at t_k + h.  The
-outputs the diagram sees still change only at the points.
+Gauss-Seidel (``master: gauss-seidel`` on the diagram's solver) exchanges at the point as
+Jacobi does, then steps the FMUs one after another: FMUs without direct feedthrough first,
+then the others in execution order; each one's inputs are set again from the outputs the
+FMUs before it reached at t_k + h.  The outputs the diagram sees still change only at the
+points.
 """
 
 from __future__ import annotations
@@ -79,9 +80,6 @@ class CoSimulationMaster:
         for name in due:
             self.slaves[name].read_outputs()
         e = settle(e)
-        if self.rule == "gauss-seidel":
-            self._gauss_seidel(t, due, e.copy(), inputs)
-            return e
         # FMUs with direct feedthrough first, in execution order (drivers before the FMUs
         # they feed): once its inputs are set, each one's outputs are read again.
         for name in sorted(due, key=lambda n: not self.feeds[n]):
@@ -89,15 +87,20 @@ class CoSimulationMaster:
             if self.feeds[name]:
                 self.slaves[name].read_outputs()
                 e = settle(e)
-        for name in due:
-            self.slaves[name].do_step(t)
+        if self.rule == "gauss-seidel":
+            self._gauss_seidel(t, due, e.copy(), inputs)
+        else:
+            for name in due:
+                self.slaves[name].do_step(t)
         return e
 
     def _gauss_seidel(self, t: float, due: list[str], ahead: np.ndarray, inputs) -> None:
-        """Step the slaves in order; later ones read the outputs earlier ones reached."""
-        for name in due:
+        """Step the slaves in order; each one's inputs are set again from the outputs the
+        ones before it reached at t + h (the first keeps those of the point)."""
+        for k, name in enumerate(due):
             slave = self.slaves[name]
-            slave.set_inputs(inputs(name, ahead))
+            if k:
+                slave.set_inputs(inputs(name, ahead))
             slave.do_step(t)
             for port, value in slave.outputs_after_step().items():
                 ahead[self.slots[name][port]] = value

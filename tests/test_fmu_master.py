@@ -120,6 +120,11 @@ def test_two_fmu_loop_exchanges_as_a_jacobi_master(fmus, tmp_path):
           f"(Jacobi master against native: {jacobi_from_native:.2e} rad)")
     assert error < 1e-9
     assert from_native < 1e-3
+    # Gauss-Seidel steps the plant first and gives the controller q(t_k+1): the tau it then
+    # shows at t_k+1 is the one Jacobi reads after setting q(t_k+1), as it has no state.
+    seidel = load(loop_diagram(tmp_path, plant, ctrl, master="gauss-seidel", t_end=1.0),
+                  trust=True).simulate(log=["plant.q"])
+    assert np.abs(seidel["plant.q"] - result["plant.q"][:101]).max() < 1e-12
 
 
 @pytest.fixture(scope="module")
