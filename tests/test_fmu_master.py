@@ -202,3 +202,22 @@ def test_a_loop_through_feedthrough_is_an_algebraic_loop(fmus, tmp_path):
         "connections": ["ctrl.tau -> ctrl.q", "zero.y -> ctrl.qdot"]})
     with pytest.raises(DiagramError, match="algebraic loop"):
         load(path, trust=True)
+
+
+def test_native_drivers_give_their_values_of_just_before_the_instant(sine_and_integrator,
+                                                                      tmp_path):
+    """A native Sine drives the integrator FMU with s(t_k); through a ZeroOrderHold sampled
+    at the same instants it drives it with the hold's value before its update, s(t_k-1)."""
+    _, integrator = sine_and_integrator
+    path = write(tmp_path, "native_drivers.yaml", {
+        "blocks": {"src": {"type": "Sine", "amplitude": 1.0, "frequency": 2.0},
+                   "hold": {"type": "ZeroOrderHold", "period": H, "initial": 0.0},
+                   "direct": {"type": "Fmu", "path": str(integrator), "step": H},
+                   "held": {"type": "Fmu", "path": str(integrator), "step": H}},
+        "connections": ["src.y -> direct.u", "src.y -> hold.in", "hold.out -> held.u"],
+        "solver": {"method": "rk4", "step": H, "t_end": 0.3, "log_step": 0.003}})
+    result = load(path, trust=True).simulate()
+    n = np.round(result.time / H).astype(int)
+    sums = H * np.concatenate([[0.0], np.cumsum(s(H * np.arange(n[-1] + 1)))])
+    assert np.abs(result["direct.y"][:, 0] - sums[n]).max() < 1e-12
+    assert np.abs(result["held.y"][:, 0] - sums[np.maximum(n - 1, 0)]).max() < 1e-12
