@@ -435,4 +435,5 @@ def test_an_untrusted_diagram_cannot_choose_the_code_of_a_trusted_subsystem(tmp_
     hrisim.load(trusted / "inner.yaml", trust=decision)  # the subsystem on its own is trusted
     with pytest.raises(UntrustedCode) as info:
         hrisim.load(outer, trust=decision)
-    assert f"{outer}:2: sub.cb: untrusted: Python module 'os'" in str(info.value)
+    # the line of the setting that chooses the code
+    assert f"{outer}:3: sub.cb: untrusted: Python module 'os'" in str(info.value)
