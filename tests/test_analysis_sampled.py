@@ -264,3 +264,14 @@ def test_at_time_is_the_point_the_simulation_reaches(name, variant):
     np.testing.assert_allclose(point.x, np.r_[res["robot.q"][-1], res["robot.qdot"][-1]],
                                atol=1e-6)
     assert point.xdot_norm > 0.01
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.7071, 1.0, 3.0])
+def test_mode_bandwidth_is_the_minus_3db_frequency_of_the_second_order_lag(zeta):
+    from hrisim.analysis.loops import bandwidth, mode_bandwidth
+
+    omega = 7.0
+    lag = control.ss(control.tf([omega**2], [1, 2 * zeta * omega, omega**2]))
+    assert mode_bandwidth(omega, zeta) == pytest.approx(bandwidth(lag), rel=1e-10)
+    # control.bandwidth solves only to about 1e-3 (relative): a sanity check of the definition
+    assert mode_bandwidth(omega, zeta) == pytest.approx(control.bandwidth(lag), rel=3e-3)

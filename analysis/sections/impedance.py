@@ -20,6 +20,7 @@ import control
 import numpy as np
 
 from ..impedance import cartesian_inertia, impedance_modes
+from ..loops import mode_bandwidth
 from .common import (
     Context,
     Section,
@@ -217,11 +218,16 @@ def impedance_section(ctx: Context) -> Section | None:
              f"{matrix_text(np.degrees(q_op))} deg the TCP is at {matrix_text(x)} m, "
              f"{fmt(np.linalg.norm(x))} m from the base, and Lambda = (J M^-1 J^T)^-1 = "
              f"{matrix_text(Lam)} kg.")
-    sec.table(["direction", "angle from +x (deg)", "omega_i (rad/s)", "zeta_i"],
+    numbers["direction_bandwidth_rad_s"] = [mode_bandwidth(w, z) for w, z in
+                                            zip(modes.omega, modes.zeta)]
+    sec.table(["direction", "angle from +x (deg)", "omega_i (rad/s)", "zeta_i",
+               "bandwidth (rad/s)"],
               [[matrix_text(modes.directions[:, i], 3), fmt(angles[i]), fmt(modes.omega[i]),
-                fmt(modes.zeta[i])] for i in range(2)],
+                fmt(modes.zeta[i]), fmt(numbers["direction_bandwidth_rad_s"][i])]
+               for i in range(2)],
               "Principal directions of the TCP: K v = omega^2 Lambda v, "
-              "zeta = v^T D v / (2 omega v^T Lambda v).")
+              "zeta = v^T D v / (2 omega v^T Lambda v); bandwidth: -3 dB of "
+              "omega^2 / (s^2 + 2 zeta omega s + omega^2).")
     sec.text("Lambda only rotates with q1 (checked: turning q1 by 1 rad changes Lambda by "
              f"R Lambda R^T to {fmt(numbers['Lambda_rotation_check'], 2)}), so with isotropic "
              "K and D the damping ratios depend on q2 and q3 only.")

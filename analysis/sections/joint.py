@@ -15,6 +15,7 @@ import control
 import numpy as np
 
 from ..damping import design_damping
+from ..loops import mode_bandwidth
 from ..modes import mechanical_state_space, modal_analysis
 from .common import (
     Context,
@@ -124,6 +125,8 @@ def _case_numbers(case: dict) -> dict:
         "mode_poles_real": np.array([p.real for p in case["mode_poles"]]),
         "mode_poles_imag": np.array([p.imag for p in case["mode_poles"]]),
         "zeta_from_pole_pair": [pair_zeta(*p) for p in case["mode_poles"]],
+        "mode_bandwidth_rad_s": [mode_bandwidth(w, z) for w, z in zip(modes.omega,
+                                                                      modes.zeta)],
         "pole_match_relative": case["pole_match"],
         "other_states": case["other_states"], "warnings": case["warnings"],
     }
@@ -156,11 +159,13 @@ def _write_case(sec: Section, label: str, case: dict) -> None:
         shape = modes.shapes[:, i] / modes.shapes[np.argmax(np.abs(modes.shapes[:, i])), i]
         s1, s2 = case["mode_poles"][i]
         mrows.append([str(i + 1), fmt(w), fmt(z, 6), matrix_text(shape, 3),
-                      f"{_complex_text(s1)}, {_complex_text(s2)}", fmt(pair_zeta(s1, s2), 6)])
+                      f"{_complex_text(s1)}, {_complex_text(s2)}", fmt(pair_zeta(s1, s2), 6),
+                      fmt(mode_bandwidth(w, z))])
     sec.table(["mode", "omega_i (rad/s)", "zeta_i (modal)", "shape phi_i", "poles of the mode",
-               "zeta from the pole pair"], mrows,
+               "zeta from the pole pair", "bandwidth (rad/s)"], mrows,
               f"Mechanical modes {label}: K phi = omega^2 M phi, "
-              "zeta_i = phi^T D phi / (2 omega_i phi^T M phi).")
+              "zeta_i = phi^T D phi / (2 omega_i phi^T M phi); bandwidth: -3 dB of "
+              "omega_i^2 / (s^2 + 2 zeta_i omega_i s + omega_i^2).")
     sec.text(f"The modes' poles s = -omega_i (zeta_i -+ sqrt(zeta_i^2 - 1)) lie within "
              f"{fmt(case['pole_match'], 2)} (relative) of the linearised model's poles"
              + (" (D is classical: the modal ratios are exact)."
