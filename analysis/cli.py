@@ -80,6 +80,7 @@ def design_damping(kp, zeta, q_design, model, as_json):
 def analyze(diagram, variant, at, equilibrium, at_time, loop, no_simulation, out_dir):
     """Linear analysis of DIAGRAM: poles, modes, impedance damping, observer bandwidth."""
     from hrisim.core.errors import DiagramError, SimulationError
+    from hrisim.core.linearize import PortNameError
 
     from .report import analyze as run_analysis
 
@@ -89,6 +90,8 @@ def analyze(diagram, variant, at, equilibrium, at_time, loop, no_simulation, out
                               not no_simulation, at_time, loop)
     except DiagramError as exc:
         _fail(str(exc), 2)
+    except PortNameError as exc:
+        _fail(f"{diagram}: {exc}", 2)
     except (SimulationError, ValueError) as exc:
         _fail(str(exc), 1)
     sections = ", ".join(result["sections"]) or "nothing to analyse"

@@ -237,3 +237,11 @@ def test_analyze_refuses_at_time_with_state_events(tmp_path):
                                           "--no-simulation", "--out", str(tmp_path / "o")])
     assert result.exit_code == 1 and "state events" in result.output
     assert not (tmp_path / "o").exists()
+
+
+def test_analyze_names_a_loop_port_that_does_not_exist(tmp_path):
+    result = CliRunner().invoke(analyze, [str(DIAGRAMS / "joint_pd.yaml"), "--loop",
+                                          "robot.tauu", "--no-simulation", "--out",
+                                          str(tmp_path / "o")])
+    assert result.exit_code == 2 and "did you mean 'robot.tau'" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "o").exists()

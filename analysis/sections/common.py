@@ -136,16 +136,21 @@ class Context:
 
         The closed forms of the sections are continuous: a sampled diagram is linearised here
         with its holds taken as wires (its continuous design), and the notes say so."""
-        from hrisim.core.linearize import linearize
+        from hrisim.core.linearize import LinearizationError, linearize
 
-        sampled = bool(diagram.system.z.size)
-        lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
-                        holds="continuous" if sampled else "sampled")
-        notes = list(lin.point.notes)
-        if sampled:
-            notes.append("the diagram's zero-order holds are taken as wires here: this is the "
-                         "continuous design; the sampled loop is in 'The linearised diagram'")
-        return lin.ss, lin.point, notes
+        if not diagram.system.z.size:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
+            return lin.ss, lin.point, list(lin.point.notes)
+        try:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
+                            holds="continuous")
+            note = ("the diagram's zero-order holds are taken as wires here: this is the "
+                    "continuous design; the sampled loop is in 'The linearised diagram'")
+        except LinearizationError as exc:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium, holds="frozen")
+            note = (f"the discrete states are held at their initial values here ({exc}); "
+                    "the sampled model is in 'The linearised diagram'")
+        return lin.ss, lin.point, list(lin.point.notes) + [note]
 
     def linearize_at_rest(self, diagram, inputs, outputs):
         """Linearise at the initial state; if that is not an equilibrium, at the equilibrium

@@ -16,12 +16,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .model import EquationModel, LinearizationError
+from .model import EquationModel, LinearizationError, PortNameError
 from .point import EQUILIBRIUM_TOLERANCE, OperatingPoint, newton, trajectory_point
 from .sampled import SUBSTEP, PeriodMap, Schedule, schedule, zoh_composition
 
 __all__ = ["EQUILIBRIUM_TOLERANCE", "Linearization", "LinearizationError", "OperatingPoint",
-           "control_names", "linearize", "pole_table"]
+           "PortNameError", "control_names", "linearize", "pole_table"]
 
 
 @dataclass
@@ -106,8 +106,9 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
         done anyway when a time-varying source had to be frozen
     loop : ``block.port`` where a loop is opened (an input port, or an output port and all
         it drives)
-    holds : ``sampled`` (the period map) or ``continuous`` (every ZeroOrderHold taken as a
-        wire: the continuous design the sampled loop approximates)
+    holds : ``sampled`` (the period map), ``continuous`` (every ZeroOrderHold taken as a
+        wire: the continuous design the sampled loop approximates) or ``frozen`` (the
+        discrete states held at their values: a continuous model that ignores the updates)
     substep : largest RK4 step inside a period (s)
 
     Returns
@@ -133,8 +134,11 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     model = EquationModel(diagram, inputs, outputs, loop, t, x, z)
     if holds == "continuous":
         _hold_as_wire(model)
+    elif holds == "frozen":
+        model.system.z = type(model.system.z)()  # held at their values: no period map
     elif holds != "sampled":
-        raise LinearizationError(f"holds must be 'sampled' or 'continuous', not '{holds}'")
+        raise LinearizationError(f"holds must be 'sampled', 'continuous' or 'frozen', not "
+                                 f"'{holds}'")
     sched = schedule(model)
     notes = []
     if model.frozen and not equilibrium:

@@ -28,6 +28,10 @@ class LinearizationError(ValueError):
     """A diagram, port or operating point the linearisation cannot use, and why."""
 
 
+class PortNameError(LinearizationError):
+    """A port named for the linearisation (input, output, loop) that the diagram lacks."""
+
+
 @dataclass
 class LoopPoint:
     """Where a loop is opened: ``inject`` maps the m loop channels onto ``w``, ``back`` is
@@ -121,14 +125,14 @@ class EquationModel:
         blk = self.diagram.blocks.get(block)
         if blk is None or port not in blk.d.inputs:
             names = [f"{b}.{p}" for b, k in self.diagram.blocks.items() for p in k.d.inputs]
-            raise LinearizationError(f"no input port '{text}'; {did_you_mean(text, names)}")
+            raise PortNameError(f"no input port '{text}'; {did_you_mean(text, names)}")
         return block, port
 
     def _output_port(self, text: str) -> tuple[str, str]:
         try:
             return self.diagram.resolve_signal(str(text))
         except (KeyError, ValueError) as exc:
-            raise LinearizationError(str(exc.args[0])) from exc
+            raise PortNameError(str(exc.args[0])) from exc
 
     def _loop_consumers(self, text: str) -> list[tuple[str, str]]:
         """The input ports a loop opening at ``text`` cuts (an input port, or every input
@@ -137,14 +141,20 @@ class EquationModel:
         blk = self.diagram.blocks.get(block)
         if blk is not None and port in blk.d.inputs:
             if (block, port) in self.diagram.graph.defaulted:
-                raise LinearizationError(f"--loop {text}: the port is not wired, there is no "
-                                         "loop through it")
+                raise PortNameError(f"--loop {text}: the port is not wired, there is no loop "
+                                    "through it")
             return [(block, port)]
-        key = self._output_port(text)
+        try:
+            key = self.diagram.resolve_signal(text)
+        except (KeyError, ValueError) as exc:
+            names = [f"{b}.{p}" for b, k in self.diagram.blocks.items()
+                     for p in (*k.d.inputs, *k.d.outputs)]
+            raise PortNameError(f"--loop {text}: no such port; "
+                                f"{did_you_mean(text, names)}") from exc
         ports = [k for k, slots in self.diagram.graph.drivers.items()
                  if any(s is not None and (s[0], s[1]) == key for s in slots)]
         if not ports:
-            raise LinearizationError(f"--loop {text}: nothing reads this signal")
+            raise PortNameError(f"--loop {text}: nothing reads this signal")
         return ports
 
     # -- the functions ---------------------------------------------------------------------
