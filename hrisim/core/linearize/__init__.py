@@ -13,12 +13,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
+from .jacobians import (
+    Continuous,
+    Sampled,
+    continuous_start,
+    control_names,
+    hold_as_wire,
+)
 from .model import EquationModel, LinearizationError, PortNameError
 from .point import EQUILIBRIUM_TOLERANCE, OperatingPoint, newton, trajectory_point
-from .sampled import SUBSTEP, PeriodMap, Schedule, schedule, zoh_composition
+from .sampled import SUBSTEP, schedule, zoh_composition
 
 __all__ = ["EQUILIBRIUM_TOLERANCE", "Linearization", "LinearizationError", "OperatingPoint",
            "PortNameError", "control_names", "linearize", "pole_table"]
@@ -84,11 +90,6 @@ def pole_table(poles, dt: float = 0.0) -> list[dict]:
     return rows
 
 
-def control_names(names: list[str]) -> list[str]:
-    """hrisim signal names as python-control accepts them ('.' -> '/')."""
-    return [n.replace(".", "/") for n in names]
-
-
 def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False,
               loop: str | None = None, holds: str = "sampled",
               substep: float = SUBSTEP) -> Linearization:
@@ -133,7 +134,7 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
                                  "no model with outputs and no inputs")
     model = EquationModel(diagram, inputs, outputs, loop, t, x, z)
     if holds == "continuous":
-        _hold_as_wire(model)
+        hold_as_wire(model)
     elif holds == "frozen":
         model.system.z = type(model.system.z)()  # held at their values: no period map
     elif holds != "sampled":
@@ -147,13 +148,13 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
                      "equilibrium, found by Newton from the point where they were frozen")
     z_at = model.z_at if sched else np.zeros(0)
     v = np.concatenate([model.x_live, z_at])
-    lin = _Sampled(model, sched, substep) if sched else _Continuous(model)
+    lin = Sampled(model, sched, substep) if sched else Continuous(model)
     start = how
     newton_info = None
     if equilibrium:
         found = {"converged": False}
         if sched:  # a rest point of the loop with its holds as wires is a fixed point
-            start_v = _continuous_start(diagram, inputs, outputs, t, x, z, model, v)
+            start_v = continuous_start(diagram, inputs, outputs, t, x, z, model, v)
             if start_v is not None:
                 found = newton(lin.residual, start_v)
                 if found["converged"]:
@@ -183,120 +184,3 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
                          list(model.system.tables), model.dropped_states, check)
 
 
-def _continuous_start(diagram, inputs, outputs, t, x, z, model, v) -> np.ndarray | None:
-    """A start for the fixed point of the period map: the equilibrium of the loop with its
-    holds taken as wires, with each hold at the value it samples there."""
-    wired = EquationModel(diagram, inputs, outputs, None, t, x, z)
-    try:
-        _hold_as_wire(wired)
-    except LinearizationError:
-        return None
-    found = newton(_Continuous(wired).residual, v[:wired.xs.numel()])
-    if not found["converged"]:
-        return None
-    nx = found["v"].size
-    held = np.asarray(model.g(found["v"], v[nx:], np.zeros(model.ws.numel()))).reshape(-1)
-    return np.concatenate([found["v"], held])
-
-
-def _hold_as_wire(model: EquationModel) -> None:
-    """Replace every held value z by what the hold samples, z = g(x, z, w) (out = in)."""
-    blocks, system = model.diagram.blocks, model.system
-    others = [n for n in system.z.slots if blocks[n].type_name != "ZeroOrderHold"]
-    if others:
-        raise LinearizationError(f"{', '.join(others)} {'is' if len(others) == 1 else 'are'} "
-                                 "not a ZeroOrderHold: the diagram has no continuous "
-                                 "counterpart")
-    xs, zs, ws = model.xs, system.symbols[2], model.ws
-    held = model.g(xs, zs, ws)
-    for _ in range(system.z.size):
-        held = ca.substitute(held, zs, held)
-    if ca.depends_on(held, zs):
-        raise LinearizationError("the holds feed each other in a loop: no continuous "
-                                 "counterpart")
-    for name in ("f", "h"):
-        fn = getattr(model, name)
-        setattr(model, name, ca.Function(name, [xs, zs, ws], [fn(xs, held, ws)]))
-    if model.loop:
-        back = model.loop.back
-        model.loop.back = ca.Function("back", [xs, zs, ws], [back(xs, held, ws)])
-    system.z = type(system.z)()  # no discrete state left
-
-
-class _Continuous:
-    """xdot = f(x, w): the Jacobians at a point, and r = f for Newton."""
-
-    def __init__(self, model: EquationModel):
-        self.model = model
-        xs, zs, ws = model.xs, model.system.symbols[2], model.ws
-        f, h = model.f(xs, zs, ws), model.h(xs, zs, ws)
-        outs = [f, ca.jacobian(f, xs), ca.jacobian(f, ws), h, ca.jacobian(h, xs),
-                ca.jacobian(h, ws)]
-        if model.loop:
-            back = model.loop.back(xs, zs, ws)
-            outs += [back, ca.jacobian(back, xs), ca.jacobian(back, ws)]
-        self.fn = ca.Function("continuous_jacobians", [xs, zs, ws], outs)
-
-    def _eval(self, v):
-        z = self.model.z_at
-        return [np.asarray(m) for m in self.fn(v, z, np.zeros(self.model.ws.numel()))]
-
-    def residual(self, v):
-        out = self._eval(v)
-        return out[0].reshape(-1), out[1]
-
-    def models(self, v):
-        out = self._eval(v)
-        _check_finite(self.model, v, self.model.z_at, out)
-        A, Bw, C, Dw = out[1], out[2], out[4], out[5]
-        return _assemble(self.model, A, Bw, C, Dw, out[6:] if self.model.loop else None, 0.0,
-                         float(np.linalg.norm(out[0])))
-
-
-class _Sampled:
-    """The period map Phi(v, w): its Jacobians at a point, and r = Phi(v) - v for Newton."""
-
-    def __init__(self, model: EquationModel, sched: Schedule, substep: float):
-        self.model, self.sched = model, sched
-        self.map = PeriodMap(model, sched, substep)
-        self.residual = self.map.residual
-
-    def models(self, v):
-        out = self.map.evaluate(v)
-        nx = self.model.xs.numel()
-        _check_finite(self.model, v[:nx], v[nx:], out)
-        rest = float(np.linalg.norm(out[0].reshape(-1) - v)) / self.sched.period
-        return _assemble(self.model, out[1], out[2], out[4], out[5],
-                         out[6:] if self.model.loop else None, self.sched.period, rest)
-
-
-def _check_finite(model: EquationModel, x, z, matrices) -> None:
-    if all(np.all(np.isfinite(m)) for m in matrices):
-        return
-    where = model.nan_source(x, z, np.zeros(model.ws.numel()))
-    raise LinearizationError(f"the linear model is not finite (NaN or Inf) at the operating "
-                             f"point: it first appears at {where}; a singular configuration "
-                             "or a division by zero there? Choose another point (--at)")
-
-
-def _assemble(model: EquationModel, A, Bw, C, Dw, loop, dt: float, rest: float):
-    import control
-
-    S_in = model.input_matrix()
-    n, nw = np.asarray(A).shape[0], S_in.shape[0]
-    Bw = np.asarray(Bw).reshape(n, nw)
-    C = np.asarray(C).reshape(-1, n)
-    Dw = np.asarray(Dw).reshape(C.shape[0], nw)
-    states = control_names(model.state_labels())
-    ss = control.ss(A, Bw @ S_in, C, Dw @ S_in, dt, states=states,
-                    inputs=control_names(model.input_labels()),
-                    outputs=control_names(model.output_labels()))
-    closed = None
-    if loop is not None:
-        E = model.loop.inject
-        names = control_names(model.loop.labels)
-        m = E.shape[1]
-        closed = control.ss(A, Bw @ E, np.asarray(loop[1]).reshape(m, n),
-                            np.asarray(loop[2]).reshape(m, nw) @ E, dt, states=states,
-                            inputs=[f"{n}/in" for n in names], outputs=names)
-    return ss, closed, rest
