@@ -55,7 +55,7 @@ def unpack_dir() -> str:
 
 
 def load_binary(fmu_path, md, interface: str, instance_name: str):
-    """Unpack the FMI 2.0 FMU at ``fmu_path`` and load the library of ``interface``.
+    """Unpack the FMI 2.0 or 3.0 FMU at ``fmu_path`` and load the library of ``interface``.
 
     Parameters
     ----------
@@ -64,13 +64,14 @@ def load_binary(fmu_path, md, interface: str, instance_name: str):
     md : fmpy.model_description.ModelDescription
         Its model description.
     interface : {'cs', 'me'}
-        Co-Simulation (``fmpy.fmi2.FMU2Slave``) or Model Exchange (``FMU2Model``).
+        Co-Simulation (``fmpy.fmi2.FMU2Slave``, ``fmpy.fmi3.FMU3Slave``) or Model Exchange
+        (``FMU2Model``, ``FMU3Model``).
     instance_name : str
         The name the FMU's log calls the instance.
 
     Returns
     -------
-    (fmpy.fmi2.FMU2Slave or FMU2Model, str)
+    (fmpy.fmi2.FMU2Slave, FMU2Model, fmpy.fmi3.FMU3Slave or FMU3Model, str)
         The loaded (not instantiated) FMU, and the directory it was unpacked into; the
         caller removes that directory when it frees the library.
 
@@ -82,10 +83,17 @@ def load_binary(fmu_path, md, interface: str, instance_name: str):
         directory is the one of the call.
     """
     import fmpy
-    from fmpy.fmi2 import FMU2Model, FMU2Slave
 
+    if md.fmiVersion.startswith("3."):
+        from fmpy.fmi3 import FMU3Model as Model
+        from fmpy.fmi3 import FMU3Slave as Slave
+        platform = fmpy.platform_tuple
+    else:
+        from fmpy.fmi2 import FMU2Model as Model
+        from fmpy.fmi2 import FMU2Slave as Slave
+        platform = fmpy.platform
     identifier = (md.coSimulation if interface == "cs" else md.modelExchange).modelIdentifier
-    member = f"binaries/{fmpy.platform}/{identifier}{fmpy.sharedLibraryExtension}"
+    member = f"binaries/{platform}/{identifier}{fmpy.sharedLibraryExtension}"
     directory = unpack_dir()
     cwd = os.getcwd()
     try:
@@ -98,7 +106,7 @@ def load_binary(fmu_path, md, interface: str, instance_name: str):
                                       required_functions(md.fmiVersion, [interface]))
         if problem:
             raise FmuError(f"{fmu_path}: {member}: {problem}")
-        cls = FMU2Slave if interface == "cs" else FMU2Model
+        cls = Slave if interface == "cs" else Model
         try:
             fmu = cls(guid=md.guid, unzipDirectory=directory, modelIdentifier=identifier,
                       instanceName=instance_name)

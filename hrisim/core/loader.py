@@ -13,7 +13,8 @@ import yaml
 
 from .block import Block, ParamError, PortError
 from .errors import DiagramError, Problem, did_you_mean
-from .registry import import_module, resolve
+from .registry import block_types, import_module, resolve
+from .trust import COMMAND_LINE, Trust, block_code, decide, module_code
 from .wiring import Endpoint, parse_connection
 from .yamlio import LineDict, line_of, load_yaml
 
@@ -30,7 +31,6 @@ TOP_KEYS = {
     "events": "state events (threshold crossings)",
     "variants": "named parameter sets",
 }
-COMMAND_LINE = "<command line>"
 
 
 @dataclass
@@ -58,6 +58,7 @@ class Loaded:
     disabled: set[str] = field(default_factory=set)
     solver: dict = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
+    untrusted: list[Problem] = field(default_factory=list)  # code not run: no consent
 
 
 def parse_override(text: str) -> tuple[str, object]:
@@ -75,8 +76,17 @@ def parse_override(text: str) -> tuple[str, object]:
 class _Reader:
     """Loads one file (recursively its subsystems) under a name prefix."""
 
-    def __init__(self, out: Loaded):
+    def __init__(self, out: Loaded, trust: Trust):
         self.out = out
+        self.trust = trust
+        self.refused: dict[str, list[str]] = {}  # file -> imports refused for want of trust
+
+    def consent(self, places, where, code: str | None) -> bool:
+        """Whether ``code`` shaped at ``places`` (file, line) may run; a refusal is recorded."""
+        refusal = self.trust.refusal(places, where, code)
+        if refusal is not None:
+            self.out.untrusted.append(refusal)
+        return refusal is None
 
     def problem(self, file, line, where, message, fix=""):
         self.out.problems.append(Problem(str(file), line, where, message, fix))
@@ -94,14 +104,18 @@ class _Reader:
             if key not in TOP_KEYS:
                 self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
                              did_you_mean(key, TOP_KEYS))
-        for module in data.get("imports", []) or []:
+        for i, module in enumerate(data.get("imports", []) or []):
+            line = line_of(data["imports"], i) or line_of(data, "imports")
+            if not self.consent([(file, line)], "imports", module_code(module)):
+                self.refused.setdefault(file, []).append(module)
+                continue
             try:
                 import_module(module, path.parent)
             except ImportError as exc:
                 self.problem(file, line_of(data, "imports"), "imports",
                              f"cannot import '{module}': {exc}",
                              "put the module next to the diagram or on PYTHONPATH")
-        settings = self._settings(path, data, overrides, variant)
+        settings = self._settings(path, data, overrides, variant, place)
         blocks = data.get("blocks") or {}
         if not isinstance(blocks, dict):
             self.problem(file, line_of(data, "blocks"), "blocks", "blocks must be a mapping",
@@ -136,7 +150,9 @@ class _Reader:
         return data
 
     # -- parameters, variants and --set, grouped by block -----------------------------------
-    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None) -> dict:
+    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None,
+                  place: tuple[str, int | None]) -> dict:
+        """``overrides`` come from ``place``: the command line, or a Subsystem block."""
         file = str(path)
         grouped: dict[str, dict] = {}
 
@@ -177,7 +193,7 @@ class _Reader:
                         put(key, value, where)
         for key, value in overrides.items():
             if not key.startswith("__"):
-                put(key, value, (COMMAND_LINE, None))
+                put(key, value, place)
         solver = grouped.pop("solver", {})
         if not self.out.solver and isinstance(data.get("solver"), dict):
             self.out.solver = dict(data["solver"])
@@ -203,8 +219,12 @@ class _Reader:
             self.out.subsystems.add(full)
             self._subsystem(path, full, values, lines, line)
             return
+        if not self.consent([(file, line_of(spec, "type")), *lines.values()], full,
+                            block_code(str(spec["type"]), values, block_types(),
+                                       self.refused.get(file, []))):
+            return
         try:
-            cls = resolve(str(spec["type"]))
+            cls = resolve(str(spec["type"]), may_import=True)
         except KeyError as exc:
             self.problem(file, line_of(spec, "type"), full, exc.args[0],
                          "run 'hrisim blocks' for the list of types")
@@ -279,11 +299,13 @@ class _Reader:
 
 
 def read_diagram(path: str | Path, variant: str | None = None,
-                 overrides: dict | None = None) -> Loaded:
-    """Read ``path`` and its subsystems; problems are collected in ``Loaded.problems``."""
+                 overrides: dict | None = None, trust: Trust | bool | None = None) -> Loaded:
+    """Read ``path`` and its subsystems; problems are collected in ``Loaded.problems``, code
+    that would run without the user's consent (``trust``, see :func:`trust.decide`) in
+    ``Loaded.untrusted`` (it is not imported and its blocks are left out)."""
     path = Path(path)
     out = Loaded(path=path, data=LineDict())
-    _Reader(out).read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
+    _Reader(out, decide(trust)).read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
     _resolve_exports(out)
     return out
 

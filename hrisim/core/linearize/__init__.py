@@ -124,7 +124,8 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
     if isinstance(at, OperatingPoint):
         how, t, x, z = at.how, at.t, at.x, at.z
     elif isinstance(at, dict) and at:
-        diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at})
+        diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at},
+                       trust=diagram.trust)
         how = "at"
     elif isinstance(at, (int, float)) and not isinstance(at, bool):
         how, t = "time", float(at)
