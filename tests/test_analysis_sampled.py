@@ -42,11 +42,13 @@ def _write(tmp_path, text, name="d.yaml"):
     return path
 
 
+@pytest.mark.parametrize("integrator", ["rk4", "cvodes"])
 @pytest.mark.parametrize("period", [1e-3, 2e-3, 0.05])
-def test_hold_and_first_order_plant_against_c2d_and_closed_form(tmp_path, period):
+def test_hold_and_first_order_plant_against_c2d_and_closed_form(tmp_path, period, integrator):
     path = _write(tmp_path, SAMPLED_FIRST_ORDER)
     d = load(path, None, {"zoh.period": period})
-    lin = linearize(d, ["zoh.in"], ["plant.out", "zoh.out"], substep=period / 400)
+    lin = linearize(d, ["zoh.in"], ["plant.out", "zoh.out"], substep=period / 400,
+                    integrator=integrator)
     assert lin.dt == pytest.approx(period, abs=0) and lin.ss.dt == period
     discrete = control.c2d(control.ss(-A_PLANT, B_PLANT, 1, 0), period, "zoh")
     Ad, Bd = np.asarray(discrete.A), np.asarray(discrete.B)
@@ -127,6 +129,13 @@ def _one_period(v, q_des_tcp):
     assert res.time[0] == 0 and res.time[-1] == pytest.approx(2e-3)
     # x at the end of the period; z held over it = zoh.out after the update at t = 0
     return np.r_[res["robot.q"][-1], res["robot.qdot"][-1], res["zoh.out"][0]]
+
+
+def test_sampled_impedance_rk4_and_cvodes_sensitivities_agree(impedance_500):
+    d, lin = impedance_500
+    other = linearize(d, ["robot.tau_ext"], ["robot.q"], at=lin.point, integrator="cvodes")
+    np.testing.assert_allclose(np.asarray(other.ss.A), np.asarray(lin.ss.A), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(other.ss.B), np.asarray(lin.ss.B), atol=1e-9)
 
 
 def test_sampled_impedance_A_against_finite_differences_of_a_simulated_period(impedance_500):

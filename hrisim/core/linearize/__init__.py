@@ -92,7 +92,7 @@ def pole_table(poles, dt: float = 0.0) -> list[dict]:
 
 def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False,
               loop: str | None = None, holds: str = "sampled",
-              substep: float = SUBSTEP) -> Linearization:
+              substep: float = SUBSTEP, integrator: str = "rk4") -> Linearization:
     """Linearise ``diagram`` from ``inputs`` (input ports) to ``outputs`` (output ports).
 
     Parameters
@@ -111,6 +111,8 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
         wire: the continuous design the sampled loop approximates) or ``frozen`` (the
         discrete states held at their values: a continuous model that ignores the updates)
     substep : largest RK4 step inside a period (s)
+    integrator : how the period map integrates: ``rk4`` (substeps, differentiated
+        exactly) or ``cvodes`` (its forward sensitivities, rtol 1e-12)
 
     Returns
     -------
@@ -149,7 +151,7 @@ def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False
                      "equilibrium, found by Newton from the point where they were frozen")
     z_at = model.z_at if sched else np.zeros(0)
     v = np.concatenate([model.x_live, z_at])
-    lin = Sampled(model, sched, substep) if sched else Continuous(model)
+    lin = Sampled(model, sched, substep, integrator) if sched else Continuous(model)
     start = how
     newton_info = None
     if equilibrium:

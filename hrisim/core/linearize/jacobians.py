@@ -89,9 +89,10 @@ class Continuous:
 class Sampled:
     """The period map Phi(v, w): its Jacobians at a point, and r = Phi(v) - v for Newton."""
 
-    def __init__(self, model: EquationModel, sched: Schedule, substep: float):
+    def __init__(self, model: EquationModel, sched: Schedule, substep: float,
+                 integrator: str = "rk4"):
         self.model, self.sched = model, sched
-        self.map = PeriodMap(model, sched, substep)
+        self.map = PeriodMap(model, sched, substep, integrator)
         self.residual = self.map.residual
 
     def models(self, v):

@@ -4,9 +4,10 @@ With the engine's semantics, at an instant t_k every discrete block due updates 
 the values just before it, z+ = g(x(t_k-), z_k), and holds its output while the continuous
 part integrates to the next instant. Over the period H the state just before an instant maps
 to the state just before the next one, (x_k, z_k) -> (x_k+1, z_k+1) = Phi(x_k, z_k, w_k),
-with w held over the period. Its Jacobian, by automatic differentiation through the RK4
-substeps, is the discrete-time model. Blocks of several periods are lifted over their least
-common period H (every instant in it, each block updating at its own).
+with w held over the period. Its Jacobian, by automatic differentiation through RK4
+substeps (or CVODES's sensitivities), is the discrete-time model. Blocks of several periods
+are lifted over their least common period H (every instant in it, each block updating at
+its own).
 """
 
 from __future__ import annotations
@@ -86,11 +87,26 @@ def rk4_step(model: EquationModel) -> ca.Function:
     return ca.Function("rk4", [x, z, w, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
 
 
+def cvodes_flow(model: EquationModel, h: float, rtol: float = 1e-12) -> ca.Function:
+    """x(h) of xdot = f(x, z, w) with z and w held, by CVODES (its sensitivities give the
+    Jacobians)."""
+    x, z, w = model.xs, model.system.symbols[2], model.ws
+    dae = {"x": x, "p": ca.vertcat(z, w), "ode": model.f(x, z, w)}
+    F = ca.integrator("period_flow", "cvodes", dae, 0.0, h,
+                      {"reltol": rtol, "abstol": rtol * 1e-2})
+    return ca.Function("flow", [x, z, w], [F(x0=x, p=ca.vertcat(z, w))["xf"]])
+
+
 class PeriodMap:
     """Phi over one period, with the outputs and the loop signal right after the first
-    instant's update (what the held outputs show over the period)."""
+    instant's update (what the held outputs show over the period). ``integrator`` is
+    ``rk4`` (substeps of at most ``substep``) or ``cvodes``."""
 
-    def __init__(self, model: EquationModel, sched: Schedule, substep: float = SUBSTEP):
+    def __init__(self, model: EquationModel, sched: Schedule, substep: float = SUBSTEP,
+                 integrator: str = "rk4"):
+        if integrator not in ("rk4", "cvodes"):
+            raise LinearizationError(f"integrator must be 'rk4' or 'cvodes', not "
+                                     f"'{integrator}'")
         self.model, self.schedule = model, sched
         nx, nz, nw = model.xs.numel(), model.system.z.size, model.ws.numel()
         self.nx, self.nz = nx, nz
@@ -105,6 +121,9 @@ class PeriodMap:
             if j == 0:
                 y = model.h(x, z, w)
                 back = model.loop.back(x, z, w) if model.loop else ca.MX(0, 1)
+            if integrator == "cvodes" and nx:
+                x = cvodes_flow(model, end - start)(x, z, w)
+                continue
             n = max(1, math.ceil((end - start) / substep - 1e-9))
             for _ in range(n):
                 x = step(x, z, w, (end - start) / n)
