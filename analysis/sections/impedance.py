@@ -185,6 +185,7 @@ def impedance_section(ctx: Context) -> Section | None:
         n = arm.n
         ss, op, warns = ctx.linearize_at_rest(d0, [f"{robot}.tau_ext"], [f"{robot}.q"])
         q_eq = op.state[state_indices(ss, robot, "q", n)]
+        q_eq = np.mod(q_eq + np.pi, 2 * np.pi) - np.pi  # the same configuration, in (-pi, pi]
         if op.is_equilibrium and float(model.eval("w", q_eq)) < SINGULAR_W:
             sec.note(f"The equilibrium found from the initial state, q = "
                      f"{matrix_text(np.degrees(q_eq))} deg, is kinematically singular "

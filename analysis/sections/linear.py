@@ -24,12 +24,20 @@ def _pole_cells(row: dict, dt: float) -> list[str]:
         return fmt(re) if abs(im) < 1e-12 * max(1.0, abs(re)) else \
             f"{fmt(re)} {'+' if im > 0 else '-'} {fmt(abs(im))}j"
 
+    still = row["omega"] is not None and row["omega"] < BOUNDARY  # a pole at s = 0 (z = 1)
     if dt:
-        s = "deadbeat (z = 0)" if row["z_abs"] <= 1e-12 else cplx(row["s_re"], row["s_im"])
         dead = row["z_abs"] <= 1e-12
+        s = "deadbeat (z = 0)" if dead else "0" if still else cplx(row["s_re"], row["s_im"])
         return [cplx(row["re"], row["im"]), fmt(row["z_abs"], 6), s,
-                "-" if dead else fmt(row["omega"]), "-" if dead else fmt(row["zeta"])]
+                "-" if dead else "0" if still else fmt(row["omega"]),
+                "-" if dead or still else fmt(row["zeta"])]
+    if still:
+        return ["0", "0", "-"]
     return [cplx(row["re"], row["im"]), fmt(row["omega"]), fmt(row["zeta"])]
+
+
+BOUNDARY = 1e-9
+"""|s| (rad/s) below which a pole is shown as 0: it sits on the stability boundary."""
 
 
 def _point_text(lin) -> list[str]:
@@ -134,8 +142,8 @@ def linear_section(ctx: Context) -> Section | None:
     sec.table(header, [_pole_cells(p, dt) for p in poles],
               f"Poles of the linearised diagram ({len(poles)} states: "
               f"{', '.join(s.replace('/', '.') for s in lin.ss.state_labels)}).")
-    boundary = [p for p in poles if (abs(p.get("z_abs", 0.0) - 1.0) < 1e-9 if dt
-                                     else abs(p["re"]) < 1e-9 * max(1.0, p["omega"]))]
+    boundary = [p for p in poles if (abs(p.get("z_abs", 0.0) - 1.0) < BOUNDARY if dt
+                                     else abs(p["re"]) < BOUNDARY * max(1.0, p["omega"]))]
     sec.text(("Asymptotically stable." if lin.stable else "NOT asymptotically stable.")
              + (f" {len(boundary)} pole(s) on the stability boundary (for a redundant arm "
                 "under Cartesian control: the self-motion, which nothing holds; the "
@@ -172,8 +180,12 @@ def _loop_part(ctx: Context, sec: Section, lin) -> None:
     sec.table(MARGIN_HEADER, _margin_rows(report),
               "Loop-at-a-time margins (control.stability_margins; 'none': no crossing"
               + (" below the Nyquist frequency)." if lin.dt else ")."))
+    where = report["sigma_max_S_peak_rad_s"]
     sec.text(f"Peak of sigma_max(S) over frequency: {fmt(report['sigma_max_S_peak'])} at "
-             f"{fmt(report['sigma_max_S_peak_rad_s'])} rad/s.")
+             f"{fmt(where)} rad/s"
+             + (", the lowest frequency of the grid: S grows towards zero frequency (a pole "
+                "of the closed loop on the stability boundary)." if where <= report["omega"][0]
+                else "."))
     margins = {"loop": lin.loop_name, "channels": report["channels"],
                "sigma_max_S_peak": report["sigma_max_S_peak"],
                "sigma_max_S_peak_rad_s": report["sigma_max_S_peak_rad_s"]}
@@ -198,9 +210,9 @@ def _continuous_design(ctx: Context, sec: Section, sampled: dict, point) -> dict
     report = loop_report(cont.loop, list(cont.loop.output_labels))
     rows = []
     for (label, m), c in zip(sampled["channels"].items(), report["channels"].values()):
-        rows.append([label.replace("/", "."), fmt(c["phase_margin_deg"]),
-                     fmt(m["phase_margin_deg"]),
-                     fmt(c["phase_margin_deg"] - m["phase_margin_deg"]),
+        cost = c["phase_margin_deg"] - m["phase_margin_deg"]
+        rows.append([label.replace("/", "."), _margin_cell(c["phase_margin_deg"]),
+                     _margin_cell(m["phase_margin_deg"]), _margin_cell(cost),
                      _margin_cell(c["gain_margin_db"]), _margin_cell(m["gain_margin_db"]),
                      fmt(c["sensitivity_peak"]), fmt(m["sensitivity_peak"])])
     sec.table(["channel", "PM continuous (deg)", "PM sampled (deg)", "PM cost (deg)",
