@@ -130,7 +130,9 @@ def test_analyze_at_another_configuration(tmp_path):
                       "--at", "robot.q0=[-40, -10, 30] deg",
                       "--at", "pd.q_design=[-60, -30, 20] deg",  # keep the design at q_i
                       "--no-simulation", "--out", str(tmp_path)])
-    joint = json.loads((tmp_path / "analysis.json").read_text())["sections"]["joint"]
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    assert data["linearization"]["operating_point"]["how"] == "at"
+    joint = data["sections"]["joint"]
     case = joint["numbers"]["without_friction"]
     np.testing.assert_allclose(case["q_rad"], np.deg2rad([-40, -10, 30]), atol=1e-9)
     assert case["A_minus_closed_form_max"] < 1e-8

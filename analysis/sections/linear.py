@@ -87,7 +87,7 @@ def linearize_here(ctx: Context, holds: str = "sampled", point=None):
     loop, inputs, outputs = _loop_and_bandwidth(ctx)
     if point is not None:
         return linearize(ctx.diagram, inputs, outputs, at=point, loop=loop, holds=holds)
-    at = ctx.at_time if ctx.at_time is not None else None
+    at = ctx.at_time if ctx.at_time is not None else dict(ctx.at) or None
     return linearize(ctx.diagram, inputs, outputs, at=at, equilibrium=ctx.equilibrium,
                      loop=loop, holds=holds)
 
