@@ -72,8 +72,9 @@ def newton(residual, v0: np.ndarray, tol: float = 1e-12, iterations: int = 60) -
 
 def trajectory_point(diagram, t_end: float, rtol: float = 1e-10) -> tuple[np.ndarray,
                                                                            np.ndarray]:
-    """(x, z) just after the instant at ``t_end`` of the diagram's run from its initial
-    state, with table sources (noise) at their mean; cvodes between instants and events."""
+    """(x, z) at ``t_end`` of the diagram's run from its initial state, just before a sample
+    instant there (where the period map starts), with table sources (noise) at their mean;
+    cvodes between instants and events."""
     from .model import EquationModel
 
     if diagram.events:
@@ -104,7 +105,7 @@ def trajectory_point(diagram, t_end: float, rtol: float = 1e-10) -> tuple[np.nda
     x, z = system.x0(), system.z0()
     dae = {"x": X, "t": t, "p": Z, "ode": xdot}
     for a, b in zip(bounds, bounds[1:] + [None]):
-        if a in due:
+        if a in due and b is not None:  # the point is just before the instant at t_end
             z = np.where(due[a] > 0.5, np.asarray(g(clock.time(a), x, z)).reshape(-1), z)
         if b is None or not x.size:
             continue
