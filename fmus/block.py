@@ -125,11 +125,6 @@ class Fmu(ModelExchange, OpaqueBlock):
                              "export the model as FMI 2.0 or 3.0")
         self.md = md
         self.interface = self._choose_interface(interface)
-        if self.interface == "me" and md.numberOfEventIndicators:
-            raise ParamError(names["interface"], f"{self.fmu_path.name} has "
-                             f"{md.numberOfEventIndicators} event indicators, which Model "
-                             "Exchange in hrisim does not handle yet",
-                             "use interface: cs" if md.coSimulation else "")
         self.step = float(np.asarray(step).reshape(-1)[0])
         if self.interface == "cs" and not (math.isfinite(self.step) and self.step > 0):
             raise ParamError(names["step"], f"the communication step must be positive, got "
@@ -244,12 +239,7 @@ class Fmu(ModelExchange, OpaqueBlock):
     def output_numeric(self, t: float, u: dict) -> dict:
         if self.interface == "cs":
             return self._y_ports
-        self.check_state_set()
-        if not self._binary.nx:
-            self.set_time_numeric(t)
-        self._pass_inputs(u)
-        self._binary.read_outputs()
-        return self._y_ports
+        return self.output_model_exchange(t, u)
 
     def update_numeric(self, t: float, u: dict) -> None:
         """One communication step (co-simulation): see the class docstring for the order."""

@@ -78,10 +78,8 @@ class Fmi2Instance(FmiInstance):
         self.read_outputs(self.y_after_step)
         return ended
 
-    def completed_integrator_step(self) -> bool:
+    def completed_integrator_step(self) -> tuple[bool, bool]:
         enter_event_mode, terminate = ctypes.c_int(0), ctypes.c_int(0)
         self.call("CompletedIntegratorStep", 1, ctypes.byref(enter_event_mode),
                   ctypes.byref(terminate))
-        if terminate.value:
-            self.fail("fmi2CompletedIntegratorStep (the FMU asked to terminate)", 0)
-        return bool(enter_event_mode.value)
+        return bool(enter_event_mode.value), bool(terminate.value)

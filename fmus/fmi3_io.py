@@ -64,12 +64,10 @@ class Fmi3Instance(FmiInstance):
         self.read_outputs(self.y_after_step)
         return last.value if terminate.value else None
 
-    def completed_integrator_step(self) -> bool:
+    def completed_integrator_step(self) -> tuple[bool, bool]:
         from fmpy.fmi3 import fmi3Boolean
 
         enter_event_mode, terminate = fmi3Boolean(), fmi3Boolean()
         self.call("CompletedIntegratorStep", True, ctypes.byref(enter_event_mode),
                   ctypes.byref(terminate))
-        if terminate.value:
-            self.fail("fmi3CompletedIntegratorStep (the FMU asked to terminate)", 0)
-        return bool(enter_event_mode.value)
+        return bool(enter_event_mode.value), bool(terminate.value)

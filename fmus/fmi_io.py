@@ -67,6 +67,7 @@ class EventUpdate:
 
     states_changed: bool  # valuesOfContinuousStatesChanged, at any iteration
     next_time: float | None  # nextEventTime, when defined
+    terminate: bool  # terminateSimulation
 
 
 def _cleanup(holder: dict, unzip_dir: str, free_instance: str) -> None:
@@ -155,9 +156,9 @@ class FmiInstance:
         Returns None, or the time the FMU reached when it asked to terminate."""
         raise NotImplementedError
 
-    def completed_integrator_step(self) -> bool:
+    def completed_integrator_step(self) -> tuple[bool, bool]:
         """Tell the FMU that the step to the time and state set last was accepted; returns
-        enterEventMode (an event is due now).  Raises if the FMU asks to terminate."""
+        (enterEventMode: an event is due now, terminateSimulation)."""
         raise NotImplementedError
 
     # -- loading -------------------------------------------------------------------------------
@@ -300,15 +301,14 @@ class FmiInstance:
 
     # -- Model Exchange ------------------------------------------------------------------------
     def update_discrete_states(self) -> EventUpdate:
-        """The event iteration, until no new discrete states are needed."""
+        """The event iteration, until no new discrete states are needed or the FMU asks to
+        terminate."""
         changed = False
         for _ in range(_EVENT_ITERATIONS):
             more, terminate, states_changed, next_time = self._discrete_update()
             changed |= states_changed
-            if terminate:
-                self.fail(f"{self.DISCRETE_UPDATE} (the FMU asked to terminate)", 0)
-            if not more:
-                return EventUpdate(changed, next_time)
+            if terminate or not more:
+                return EventUpdate(changed, next_time, terminate)
         self.fail(f"{self.DISCRETE_UPDATE} (no fixed point after {_EVENT_ITERATIONS} "
                   "iterations)", 0)
 

@@ -18,8 +18,9 @@ derivatives.  Events, in the order of the FMI standard:
 
 :meth:`event_numeric` enters event mode, runs the event iteration, re-reads the
 continuous states when the FMU reports valuesOfContinuousStatesChanged, returns to
-continuous-time mode and returns the states to continue from.  An FMU that asks to
-terminate stops the run with an error that names it.
+continuous-time mode and returns the states to continue from.  When the FMU asks to
+terminate (terminateSimulation at an event or after a step), a warning says so and, as in
+Co-Simulation, the block holds its outputs and states from then on.
 
 Discrete inputs (variability discrete) change only at events: when one differs from what
 the FMU has, the block handles an event at that time to pass it (an FMU whose continuous
@@ -28,10 +29,14 @@ states jump at such an event is refused, as the integrator's state would be stal
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from hrisim.core.block import ParamError
 from hrisim.core.errors import SimulationError
+
+from .fmi_io import FmuLogWarning
 
 
 class ModelExchange:
@@ -41,62 +46,101 @@ class ModelExchange:
     def start_model_exchange(self, t0: float) -> None:
         """After initialisation: the event iteration, then continuous-time mode."""
         binary = self._binary
-        self._next_time = binary.update_discrete_states().next_time
-        if self._next_time is not None:
-            raise ParamError(self._param_names["interface"], f"FMU block '{self.name}': the "
-                             "FMU has time events, which Model Exchange in hrisim does not "
-                             "handle yet", "use interface: cs")
+        update = binary.update_discrete_states()
+        if update.terminate:
+            binary.fail(f"{binary.DISCRETE_UPDATE} (the FMU asked to terminate at the start)",
+                        0)
+        self._next_time = update.next_time
         binary.enter_continuous_time_mode()
         if binary.nx:
             self.d.x0[:] = binary.read_states()
         self._state_set = False
         self._time = t0
+        self._ended = None  # the time the FMU asked to terminate
+        self._indicators = np.zeros(self.n_event_indicators)
 
     @property
     def n_event_indicators(self) -> int:
         return int(self.md.numberOfEventIndicators or 0) if self.interface == "me" else 0
 
-    def check_state_set(self) -> None:
-        if self._binary.nx and not self._state_set:
+    @property
+    def needs_completed_step(self) -> bool:
+        """Whether the FMU asks to be told of accepted steps (FMI 2: unless it declares
+        completedIntegratorStepNotNeeded; FMI 3: when it declares
+        needsCompletedIntegratorStep)."""
+        if self.interface != "me":
+            return False
+        me = self.md.modelExchange
+        if self.md.fmiVersion == "2.0":
+            return not me.completedIntegratorStepNotNeeded
+        return bool(me.needsCompletedIntegratorStep)
+
+    def _end(self, t: float) -> None:
+        self._ended = t
+        self._next_time = None
+        warnings.warn(f"FMU block '{self.name}': the FMU asked to terminate the simulation at "
+                      f"t = {t:.9g} s; its outputs and states hold from then on",
+                      FmuLogWarning, stacklevel=3)
+
+    # -- between events ----------------------------------------------------------------------
+    def set_state_numeric(self, t: float, x) -> None:
+        """Set the FMU's time and continuous states (before :meth:`output_numeric`)."""
+        if self._ended is None:
+            self._binary.set_time_and_states(t, x)
+        self._time = t
+        self._state_set = True
+
+    def output_model_exchange(self, t: float, u: dict) -> dict:
+        """The outputs at the time and state set last (the time itself without states)."""
+        binary = self._binary
+        if binary.nx and not self._state_set:
             raise ParamError(self._param_names["interface"],
                              f"FMU block '{self.name}': this simulation engine does not pass "
                              "the states of Model Exchange FMUs to the block",
                              "use interface: cs")
-
-    def set_state_numeric(self, t: float, x) -> None:
-        """Set the FMU's time and continuous states (before :meth:`output_numeric`)."""
-        self._binary.set_time_and_states(t, x)
-        self._time = t
-        self._state_set = True
-
-    def set_time_numeric(self, t: float) -> None:
-        """Set the time of an FMU without continuous states."""
-        if t != self._time:
-            self._binary.call("SetTime", t)
+        if self._ended is not None:
+            return self._y_ports
+        if not binary.nx and t != self._time:
+            binary.call("SetTime", t)
             self._time = t
+        self._pass_inputs(u)
+        binary.read_outputs()
+        return self._y_ports
 
     def derivative_numeric(self, t: float, u: dict) -> np.ndarray:
         """The state derivatives at the time and state set last, with inputs ``u``."""
+        if self._ended is not None:
+            return np.zeros(self._binary.nx)
         self._pass_inputs(u)
         return self._binary.read_derivatives().copy()
 
     def event_indicators_numeric(self, t: float, u: dict) -> np.ndarray:
         """The event indicators at the time and state set last, with inputs ``u``."""
-        self._pass_inputs(u)
-        return self._binary.read_event_indicators().copy()
+        if self._ended is None:
+            self._pass_inputs(u)
+            self._indicators = self._binary.read_event_indicators().copy()
+        return self._indicators
 
     def next_event_time(self) -> float | None:
         """The FMU's next time event (nextEventTime), or None."""
         return self._next_time if self.interface == "me" else None
 
+    # -- steps and events --------------------------------------------------------------------
     def completed_step_numeric(self, t: float, x, u: dict) -> bool:
         """An integrator step to (t, x) was accepted; True when the FMU wants an event now."""
+        if self._ended is not None:
+            return False
         self.set_state_numeric(t, x)
         self._pass_inputs(u)
-        return self._binary.completed_integrator_step()
+        enter_event_mode, terminate = self._binary.completed_integrator_step()
+        if terminate:
+            self._end(t)
+        return enter_event_mode and not terminate
 
     def event_numeric(self, t: float, x, u: dict) -> np.ndarray:
         """Handle an event at (t, x) with inputs ``u``; returns the states after it."""
+        if self._ended is not None:
+            return np.array(x, dtype=float)
         self.set_state_numeric(t, x)
         self._pass_inputs(u)
         if self._event_iteration(t):
@@ -111,6 +155,10 @@ class ModelExchange:
         binary.set_inputs()
         update = binary.update_discrete_states()
         self._next_time = update.next_time
+        if update.terminate:
+            binary.read_outputs()  # the values it ends with
+            self._end(t)
+            return False
         binary.enter_continuous_time_mode()
         return update.states_changed and binary.nx > 0
 

@@ -198,6 +198,45 @@ def test_me_dahlquist_is_the_exponential(version, tmp_path):
     np.testing.assert_allclose(result["fmu.x"][:, 0], np.exp(-result.time), rtol=0, atol=1e-6)
 
 
+def bounce_times(h0=1.0, g=9.81, e=0.7, v_min=0.1) -> list[float]:
+    """When the ball of the Reference FMU hits the ground: it falls from h0, leaves each
+    bounce with e times its impact speed, and rests once that is below v_min."""
+    t, v = np.sqrt(2 * h0 / g), np.sqrt(2 * h0 * g)
+    times = [t]
+    while e * v >= v_min:
+        v *= e
+        t += 2 * v / g
+        times.append(t)
+    return times
+
+
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_me_bouncing_ball_bounces_at_the_closed_form_times(version, tmp_path):
+    result = run_me(tmp_path, version, "BouncingBall", 3.0, 0.01)
+    expected = bounce_times()
+    assert [round(t, 4) for t in expected[:3]] == [0.4515, 1.0837, 1.5261]
+    fired = [t for name, t in result.events if name == "fmu: state event"]
+    assert len(fired) == len(expected)
+    np.testing.assert_allclose(fired, expected, rtol=0, atol=1e-6)
+    after = result.time > expected[-1] + 0.01
+    assert np.all(np.abs(result["fmu.h"][after, 0]) < 1e-6)  # at rest on the ground
+    assert np.all(result["fmu.v"][after, 0] == 0.0)
+
+
+@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
+def test_me_stair_counts_at_its_time_events(version, tmp_path):
+    result = run_me(tmp_path, version, "Stair", 10.0, 0.05)
+    fired = [t for name, t in result.events if name == "fmu: time event"]
+    np.testing.assert_allclose(fired, np.arange(1.0, 10.0), rtol=0, atol=1e-9)
+    counter = result["fmu.counter"][:, 0]
+    before_end = result.time < 9.0 - 1e-9
+    np.testing.assert_array_equal(counter[before_end],
+                                  1 + np.floor(result.time[before_end] + 1e-9))
+    assert counter[-1] == 10  # it asks to terminate at 9 s, holding 10
+
+
+
+
 @pytest.mark.parametrize("version", ["fmi2", "fmi3"])
 def test_me_van_der_pol_matches_fmpy_cvode(version, tmp_path):
     from fmpy import simulate_fmu
@@ -267,3 +306,71 @@ def test_me_state_space_matches_its_matrices(tmp_path):
     for t, y in zip(result.time, result["fmu.y"]):
         x = np.linalg.solve(A, (expm(A * t) - np.eye(3)) @ B @ u)  # x(0) = 0
         np.testing.assert_allclose(y, C @ x + D @ u, rtol=0, atol=1e-6)
+def test_me_resource_file_is_found_through_the_resource_uri(tmp_path):
+    result = run_me(tmp_path, "fmi2", "Resource", 1.0, 0.5)
+    assert np.all(result["fmu.y"][:, 0] == ord("a"))  # resources/y.txt starts with 'a'
+
+
+# -- the calling sequence of Model Exchange ------------------------------------------------------
+@pytest.fixture
+def step_calls(monkeypatch):
+    """The times of fmi2CompletedIntegratorStep calls, and what the FMU answers after t0."""
+    from hrisim.fmus.fmi2_io import Fmi2Instance
+    from hrisim.fmus.model_exchange import ModelExchange
+
+    calls = {"times": [], "count": 0, "answer_from": None, "answer": (False, False)}
+    completed, told = Fmi2Instance.completed_integrator_step, ModelExchange.completed_step_numeric
+
+    def fmi_call(self):
+        calls["count"] += 1
+        flags = completed(self)
+        start = calls["answer_from"]
+        return calls["answer"] if start is not None and calls["times"][-1] >= start else flags
+
+    def block_call(self, t, x, u):
+        calls["times"].append(t)
+        return told(self, t, x, u)
+
+    monkeypatch.setattr(Fmi2Instance, "completed_integrator_step", fmi_call)
+    monkeypatch.setattr(ModelExchange, "completed_step_numeric", block_call)
+    return calls
+
+
+def test_me_completed_integrator_step_follows_every_accepted_step(tmp_path, step_calls):
+    from scipy.integrate import solve_ivp
+
+    run_me(tmp_path, "fmi2", "Dahlquist", 2.0, 0.1)
+    steps = solve_ivp(lambda t, x: -x, (0.0, 2.0), [1.0], method=ACCURATE["scipy_method"],
+                      rtol=ACCURATE["rtol"], atol=ACCURATE["atol"])  # the same steps
+    assert step_calls["count"] == len(steps.t) - 1
+    np.testing.assert_array_equal(step_calls["times"], steps.t[1:])
+
+
+def test_me_enter_event_mode_after_a_step_is_honoured(tmp_path, step_calls):
+    step_calls.update(answer_from=1.0, answer=(True, False))
+    result = run_me(tmp_path, "fmi2", "Dahlquist", 1.5, 0.1)
+    asked = [t for name, t in result.events if name == "fmu: step event"]
+    first = next(t for t in step_calls["times"] if t >= 1.0)
+    assert asked[0] == pytest.approx(first, abs=1e-12)  # the event comes where it was asked
+    np.testing.assert_allclose(result["fmu.x"][:, 0], np.exp(-result.time), atol=1e-6)
+
+
+def test_me_terminate_simulation_after_a_step_is_honoured(tmp_path, step_calls):
+    step_calls.update(answer_from=1.0, answer=(False, True))
+    with pytest.warns(UserWarning, match="asked to terminate the simulation at t = 1"):
+        result = run_me(tmp_path, "fmi2", "Dahlquist", 2.0, 0.1)
+    t_end = next(t for t in step_calls["times"] if t >= 1.0)
+    held = result.time > t_end
+    assert held.any() and np.all(result["fmu.x"][held, 0] == pytest.approx(np.exp(-t_end),
+                                                                          abs=1e-6))
+    assert np.ptp(result["fmu.x"][held, 0]) == 0.0  # held from then on
+
+
+def test_me_event_indicators_need_a_solver_that_locates_them(tmp_path):
+    fmu = fmu_path("fmi2", "BouncingBall")
+    path = tmp_path / "rk4.yaml"
+    path.write_text(yaml.safe_dump({
+        "blocks": {"fmu": {"type": "Fmu", "path": str(fmu), "interface": "me"}},
+        "connections": [], "solver": {"t_end": 1.0, "method": "rk4", "step": 0.01}}))
+    with pytest.raises(DiagramError, match="rk4 does not locate the event indicators of fmu"):
+        load(path, trust=True).simulate()

@@ -235,6 +235,23 @@ class OpaqueBlock(Block):
     def stop(self) -> None:
         """Called once after a run."""
 
+    # Events of its own, for a block with discrete logic inside (an FMU in Model Exchange):
+    # see hrisim.core.solvers.opaque_events.
+    n_event_indicators = 0
+    needs_completed_step = False
+
+    def event_indicators_numeric(self, t: float, u: dict) -> np.ndarray:
+        return np.zeros(0)
+
+    def next_event_time(self) -> float | None:
+        return None
+
+    def completed_step_numeric(self, t: float, x, u: dict) -> bool:
+        return False
+
+    def event_numeric(self, t: float, x, u: dict) -> np.ndarray:
+        return np.asarray(x, dtype=float)
+
 
 def as_matrix(value: np.ndarray, rows: int, cols: int | None = None, name: str = "gain"):
     """Scalar -> k·I, vector -> diag(v), matrix -> itself, checked against ``rows x cols``."""

@@ -61,6 +61,12 @@ class Run:
     def _refuse_unsupported(self) -> None:
         """A compiled method cannot locate state events or evaluate blocks in Python."""
         method, sys_ = self.method, self.sys
+        own = self.ctx.opaque_events
+        if own.n_indicators and self.solver.fixed_step:
+            raise DiagramError([Problem(
+                "<solver>", None, "solver.method",
+                f"{method} does not locate the event indicators of "
+                f"{', '.join(own.with_indicators)}", "use method scipy (auto picks it)")])
         if not SOLVERS[method].compiled:
             return
         if self.ctx.events:

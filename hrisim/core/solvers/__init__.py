@@ -10,7 +10,10 @@ cvodes     :mod:`.cvodes`                        SUNDIALS CVODES compiled whole 
 ========== ===================================== =========================================
 
 They share a :class:`~.context.RunContext` (the tick grid, sample instants, opaque blocks,
-events, the record); :mod:`hrisim.core.simulate` chooses one for a run.
+events, the record); :mod:`hrisim.core.simulate` chooses one for a run. The events opaque
+blocks keep themselves (an FMU in Model Exchange) are in :mod:`.opaque_events`: scipy
+locates their crossings, scipy and the fixed-step loop stop at their time events and tell
+them of accepted steps.
 """
 
 from .base import Solver

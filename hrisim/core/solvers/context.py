@@ -23,6 +23,7 @@ from ..system import System
 from .culprit import culprit
 from .events import Event
 from .grid import TickGrid
+from .opaque_events import OpaqueEvents
 from .trace import Trace, logged_outputs, samples
 
 
@@ -62,6 +63,7 @@ class RunContext:
         self.feeds_through = {n: any(system.blocks[n].feeds(o)
                                      for o in system.blocks[n].d.outputs)
                               for n in system.opaque}
+        self.opaque_events = OpaqueEvents(self)  # the events opaque blocks keep themselves
 
     # -- opaque blocks --------------------------------------------------------------------------
     def inputs(self, name: str, t: float, x, z, e) -> dict:

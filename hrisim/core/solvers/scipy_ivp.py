@@ -1,5 +1,14 @@
 """Variable-step integration with scipy's ``solve_ivp`` between consecutive instants; opaque
-blocks are evaluated at every right-hand side, state events are located by the integrator."""
+blocks are evaluated at every right-hand side, state events are located by the integrator.
+
+The opaque blocks' own events (:mod:`.opaque_events`) are located the same way: each event
+indicator is a terminal event function of ``solve_ivp`` (its zero side, ``z <= 0``, made
+strictly negative), the located crossing is moved onto the indicator's far side, and the
+blocks' time events end the integration there.  One more event function, last in the list,
+sees every accepted step (``solve_ivp`` evaluates its event functions once at the end of
+each step) and passes it on to the blocks; it turns negative, and so ends the integration,
+when a block asks for an event there.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +18,9 @@ from ..errors import SimulationError
 from .base import SegmentedSolver
 from .culprit import culprit
 from .events import Event
+
+TINY = np.finfo(float).tiny
+SAME_TIME_EVENTS = 1000  # events in a row without time advancing: a chattering model
 
 
 class ScipySolver(SegmentedSolver):
@@ -22,7 +34,7 @@ class ScipySolver(SegmentedSolver):
 
     def segment(self, t0, t1, x, z, e, t_eval, recorded):
         """See :meth:`SegmentedSolver.segment`; fires the pending events on the way."""
-        ctx = self.ctx
+        ctx, opaque = self.ctx, self.ctx.opaque_events
         first_bad = []
 
         def rhs(t, xv):
@@ -32,10 +44,18 @@ class ScipySolver(SegmentedSolver):
                 first_bad[:] = [(t, np.array(xv), ev)]
             return xdot
 
+        repeats = 0
         while True:
+            t_timed = opaque.next_time(t0, t1)
+            t_stop = t1 if t_timed is None else t_timed
             funcs = [self._event_function(ev, z, e) for ev in ctx.events]
-            sol = self.solve_ivp(rhs, (t0, t1), x, method=ctx.s.scipy_method, rtol=ctx.s.rtol,
-                            atol=ctx.s.atol, dense_output=True, events=funcs or None)
+            asked: list = []  # (t, blocks) when a block asks for an event after a step
+            above = opaque.indicators(t0, x, z, e) > 0
+            own = self._opaque_functions(t0, above, z, e, asked) \
+                if opaque.n_indicators or opaque.watch else []
+            sol = self.solve_ivp(rhs, (t0, t_stop), x, method=ctx.s.scipy_method,
+                                 rtol=ctx.s.rtol, atol=ctx.s.atol, dense_output=True,
+                                 events=(funcs + own) or None)
             if sol.status == -1:
                 t_bad, x_bad = sol.t[-1], sol.y[:, -1]
                 ev = ctx.opaque_e(t_bad, x_bad, z, e.copy()) if ctx.sys.opaque else e
@@ -43,24 +63,47 @@ class ScipySolver(SegmentedSolver):
                     t_bad, x_bad, ev = first_bad[0]
                 raise SimulationError(f"{culprit(ctx, t_bad, x_bad, z, ev)}; the integrator "
                                       f"stopped: {sol.message}")
+            k = next((i for i, te in enumerate(sol.t_events) if len(te)), None) \
+                if sol.status == 1 else None
             t_end = sol.t[-1]
-            inside = t_eval[t_eval < t_end]
-            if inside.size:
-                states = sol.sol(inside)
-                if ctx.sys.opaque:
-                    for k, t in enumerate(inside):
-                        recorded.append(ctx.sample(t, states[:, k], z,
-                                                   ctx.opaque_e(t, states[:, k], z, e.copy())))
-                else:
-                    recorded.append(ctx.samples(inside, states, z, e))
+            if k is not None and len(funcs) <= k < len(funcs) + opaque.n_indicators:
+                i = k - len(funcs)  # an indicator crossed: continue from its far side
+                t_end = opaque.past_crossing(sol.sol, i, t_end, t_stop, above[i], z, e)
+            self._record(t_eval[t_eval < t_end], sol, z, e, recorded)
             t_eval = t_eval[t_eval >= t_end]
-            x = sol.y[:, -1]
-            if sol.status != 1:
+            x = sol.sol(t_end) if t_end != sol.t[-1] else sol.y[:, -1]
+            if k is None and t_timed is None:
                 return x, t1, False
-            k = next(i for i, te in enumerate(sol.t_events) if len(te))
-            if ctx.fire(k, t_end).stop:
-                return x, float(t_end), True
+            if k is not None and k < len(funcs):
+                if ctx.fire(k, t_end).stop:
+                    return x, float(t_end), True
+            elif k is None:
+                x = opaque.handle(opaque.due_at(t_end), "time event", t_end, x, z, e)
+            elif k < len(funcs) + opaque.n_indicators:
+                i = k - len(funcs)
+                x = opaque.handle([opaque.owner(i)], "state event", t_end, x, z, e)
+            else:
+                x = opaque.handle(asked[1], "step event", t_end, x, z, e)
+            repeats = repeats + 1 if t_end == t0 else 0
+            if repeats > SAME_TIME_EVENTS:
+                raise SimulationError(f"at t = {t_end:.9g} s events follow one another "
+                                      "without time advancing (a model that chatters)")
+            if t_end >= t1:
+                return x, t1, False
             t0 = t_end
+
+    def _record(self, times, sol, z, e, recorded) -> None:
+        """The samples at ``times`` of the integration ``sol``."""
+        ctx = self.ctx
+        if not times.size:
+            return
+        states = sol.sol(times)
+        if ctx.sys.opaque:
+            for k, t in enumerate(times):
+                recorded.append(ctx.sample(t, states[:, k], z,
+                                           ctx.opaque_e(t, states[:, k], z, e.copy())))
+        else:
+            recorded.append(ctx.samples(times, states, z, e))
 
     def _event_function(self, event: Event, z, e):
         def g(t, xv):
@@ -69,3 +112,29 @@ class ScipySolver(SegmentedSolver):
         g.terminal = True
         g.direction = event.direction
         return g
+
+    def _opaque_functions(self, t0, above, z, e, asked: list) -> list:
+        """The opaque blocks' event indicators, then the observer of accepted steps."""
+        opaque = self.ctx.opaque_events
+        funcs = []
+        for i in range(opaque.n_indicators):
+            def g(t, xv, i=i):
+                value = opaque.indicators(t, xv, z, e)[i]
+                return value if value != 0 else -TINY  # z <= 0 is one side
+
+            g.terminal, g.direction = True, 0
+            funcs.append(g)
+        last = {"t": t0, "above": above}
+
+        def accepted(t, xv):
+            if t > last["t"] and not asked and opaque.watch:  # the end of an accepted step
+                now = opaque.indicators(t, xv, z, e) > 0
+                if np.array_equal(now, last["above"]):  # else the step ends at a crossing
+                    names = opaque.completed(t, xv, z, e)
+                    if names:
+                        asked[:] = [t, names]
+                last.update(t=t, above=now)
+            return -1.0 if asked and t >= asked[0] else 1.0
+
+        accepted.terminal, accepted.direction = True, 0
+        return funcs + [accepted]
