@@ -71,6 +71,10 @@ class TypedGroup:
                  continuous=True):
         self.type_name, self.type, self.continuous = type_name, fmi_type, continuous
         self.positions = np.asarray(positions, dtype=np.intp)
+        first = int(self.positions[0]) if len(self.positions) else 0
+        self.span = slice(first, first + len(self.positions))  # where they sit, if in a row
+        if not np.array_equal(self.positions, np.arange(first, self.span.stop)):
+            self.span = self.positions
         self.names = names
         self.n_refs, self.n_values = len(references), len(self.positions)
         self.refs = (ctypes.c_uint * max(self.n_refs, 1))(*references)
@@ -83,9 +87,9 @@ class TypedGroup:
 
     def convert(self, values: np.ndarray) -> np.ndarray:
         """The group's elements of ``values`` (the whole exchanged vector) in its type."""
-        mine = values[self.positions]
+        mine = values[self.span]
         if self.type.kind == "float":
-            return mine.astype(self.type.dtype)
+            return mine.astype(self.type.dtype, copy=False)
         if self.type.kind == "bool":
             return mine > 0.5
         whole = np.rint(mine)
@@ -98,9 +102,20 @@ class TypedGroup:
                                   f"{high:.0f}")
         return whole
 
+    def share(self, values: np.ndarray) -> None:
+        """Use ``values`` itself as the buffer where it can (float64 elements in a row), so
+        that :meth:`store` has nothing to do."""
+        if self.type.dtype is np.float64 and isinstance(self.span, slice) and self.n_values:
+            self.buffer = values[self.span]
+            self.pointer = self.buffer.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+            self.shared = True
+
+    shared = False
+
     def store(self, values: np.ndarray) -> None:
         """Convert ``values`` into the buffer."""
-        self.buffer[:self.n_values] = self.convert(values)
+        if not self.shared:
+            self.buffer[:self.n_values] = self.convert(values)
 
     def differs(self, values: np.ndarray) -> bool:
         """Whether ``values`` converted differ from the buffer."""
@@ -108,7 +123,7 @@ class TypedGroup:
 
     def load(self, values: np.ndarray) -> None:
         """Copy the buffer, as floats, into its places in ``values``."""
-        values[self.positions] = self.buffer[:self.n_values]
+        values[self.span] = self.buffer[:self.n_values]
 
 
 def typed_groups(variables, sizes, types: dict[str, FmiType]) -> list[TypedGroup]:

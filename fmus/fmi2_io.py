@@ -7,7 +7,7 @@ import ctypes
 from .exchange import FMI2_TYPES
 from .fmi_io import FmiInstance
 
-_DISCARD = 2
+_FMI_WARNING, _DISCARD = 1, 2
 _LAST_SUCCESSFUL_TIME, _TERMINATED = 2, 3  # fmi2StatusKind
 
 
@@ -64,17 +64,18 @@ class Fmi2Instance(FmiInstance):
 
     def do_step(self, t: float, h: float) -> float | None:
         status = self._fn["fmi2DoStep"](self._c, t, h, 1)
-        label = f"fmi2DoStep(t = {t:.9g} s, h = {h:g} s)"
         ended = None
-        if status == _DISCARD:  # allowed when the FMU asks to terminate
+        if status > _FMI_WARNING:
+            label = f"fmi2DoStep(t = {t:.9g} s, h = {h:g} s)"
+            if status != _DISCARD:
+                self.fail(label, status)
+            # discard is allowed when the FMU asks to terminate
             terminated, last = ctypes.c_int(0), ctypes.c_double(t)
             self.call("GetBooleanStatus", _TERMINATED, ctypes.byref(terminated), label=label)
             if not terminated.value:
                 self.fail(label, status)
             self.call("GetRealStatus", _LAST_SUCCESSFUL_TIME, ctypes.byref(last), label=label)
             ended = last.value
-        elif status > 1:
-            self.fail(label, status)
         self.read_outputs(self.y_after_step)
         return ended
 

@@ -12,6 +12,8 @@ import ctypes
 from .exchange import FMI3_TYPES
 from .fmi_io import FmiInstance
 
+_FMI_WARNING = 1
+
 
 class Fmi3Instance(FmiInstance):
     """An FMI 3.0 Co-Simulation or Model Exchange instance (fmi3* functions)."""
@@ -20,6 +22,14 @@ class Fmi3Instance(FmiInstance):
     PREFIX = "fmi3"
     DERIVATIVES = "GetContinuousStateDerivatives"
     DISCRETE_UPDATE = "fmi3UpdateDiscreteStates"
+
+    def _prepare_groups(self) -> None:
+        super()._prepare_groups()
+        # fmi3DoStep's eventHandlingNeeded, terminateSimulation, earlyReturn,
+        # lastSuccessfulTime, allocated once
+        self._terminate, self._last_time = ctypes.c_bool(), ctypes.c_double()
+        self._step_flags = (ctypes.byref(ctypes.c_bool()), ctypes.byref(self._terminate),
+                            ctypes.byref(ctypes.c_bool()), ctypes.byref(self._last_time))
 
     def _instantiate(self, fmu) -> None:
         def logger(env, status, category, message):
@@ -44,30 +54,23 @@ class Fmi3Instance(FmiInstance):
         return ctypes.string_at(value[0], size[0]) if size[0] else b""
 
     def _discrete_update(self):
-        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
-
-        more, terminate, nominals, changed, defined = (fmi3Boolean() for _ in range(5))
-        next_time = fmi3Float64()
+        more, terminate, nominals, changed, defined = (ctypes.c_bool() for _ in range(5))
+        next_time = ctypes.c_double()
         self.call("UpdateDiscreteStates", *(ctypes.byref(a) for a in (
             more, terminate, nominals, changed, defined, next_time)))
         return (more.value, terminate.value, changed.value,
                 next_time.value if defined.value else None)
 
     def do_step(self, t: float, h: float) -> float | None:
-        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
-
-        event, terminate, early = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
-        last = fmi3Float64()
-        self.call("DoStep", t, h, True, ctypes.byref(event), ctypes.byref(terminate),
-                  ctypes.byref(early), ctypes.byref(last),
-                  label=f"fmi3DoStep(t = {t:.9g} s, h = {h:g} s)")
+        flags = self._step_flags
+        status = self._fn["fmi3DoStep"](self._c, t, h, True, *flags)
+        if status > _FMI_WARNING:
+            self.fail(f"fmi3DoStep(t = {t:.9g} s, h = {h:g} s)", status)
         self.read_outputs(self.y_after_step)
-        return last.value if terminate.value else None
+        return self._last_time.value if self._terminate.value else None
 
     def completed_integrator_step(self) -> tuple[bool, bool]:
-        from fmpy.fmi3 import fmi3Boolean
-
-        enter_event_mode, terminate = fmi3Boolean(), fmi3Boolean()
+        enter_event_mode, terminate = ctypes.c_bool(), ctypes.c_bool()
         self.call("CompletedIntegratorStep", True, ctypes.byref(enter_event_mode),
                   ctypes.byref(terminate))
-        return bool(enter_event_mode.value), bool(terminate.value)
+        return enter_event_mode.value, terminate.value

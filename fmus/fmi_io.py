@@ -123,6 +123,8 @@ class FmiInstance:
         self.nu, self.ny = sum(n for _, n in inputs), sum(n for _, n in outputs)
         self.nx, self.nz = n_states, n_indicators
         self.u = np.zeros(self.nu)
+        for group in self._inputs:
+            group.share(self.u)
         self.y = np.zeros(self.ny)
         self.y_after_step = np.zeros(self.ny)
         self.x, self.dx, self.g = (np.zeros(max(n, 1)) for n in (self.nx, self.nx, self.nz))
@@ -177,6 +179,7 @@ class FmiInstance:
         weakref.finalize(self, _cleanup, self._holder, unzip_dir, f"{self.PREFIX}FreeInstance")
         self._holder["fmu"] = fmu
         self._fn = fmu._functions
+        self._short = {name[len(self.PREFIX):]: f for name, f in self._fn.items()}
         self._prepare_groups()
 
     def _prepare_groups(self) -> None:
@@ -207,7 +210,7 @@ class FmiInstance:
 
     def call(self, function: str, *args, param: str = "path", label: str | None = None):
         """Call ``<prefix><function>`` on the instance; raise when it fails."""
-        status = self._fn[self.PREFIX + function](self._c, *args)
+        status = self._short[function](self._c, *args)
         if status > _FMI_WARNING:
             self.fail(label or self.PREFIX + function, status, param)
 
