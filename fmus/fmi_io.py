@@ -67,6 +67,7 @@ class EventUpdate:
 
     states_changed: bool  # valuesOfContinuousStatesChanged, at any iteration
     next_time: float | None  # nextEventTime, when defined
+    terminate: bool  # terminateSimulation
 
 
 def _cleanup(holder: dict, unzip_dir: str, free_instance: str) -> None:
@@ -122,6 +123,8 @@ class FmiInstance:
         self.nu, self.ny = sum(n for _, n in inputs), sum(n for _, n in outputs)
         self.nx, self.nz = n_states, n_indicators
         self.u = np.zeros(self.nu)
+        for group in self._inputs:
+            group.share(self.u)
         self.y = np.zeros(self.ny)
         self.y_after_step = np.zeros(self.ny)
         self.x, self.dx, self.g = (np.zeros(max(n, 1)) for n in (self.nx, self.nx, self.nz))
@@ -155,9 +158,9 @@ class FmiInstance:
         Returns None, or the time the FMU reached when it asked to terminate."""
         raise NotImplementedError
 
-    def completed_integrator_step(self) -> bool:
+    def completed_integrator_step(self) -> tuple[bool, bool]:
         """Tell the FMU that the step to the time and state set last was accepted; returns
-        enterEventMode (an event is due now).  Raises if the FMU asks to terminate."""
+        (enterEventMode: an event is due now, terminateSimulation)."""
         raise NotImplementedError
 
     # -- loading -------------------------------------------------------------------------------
@@ -176,6 +179,7 @@ class FmiInstance:
         weakref.finalize(self, _cleanup, self._holder, unzip_dir, f"{self.PREFIX}FreeInstance")
         self._holder["fmu"] = fmu
         self._fn = fmu._functions
+        self._short = {name[len(self.PREFIX):]: f for name, f in self._fn.items()}
         self._prepare_groups()
 
     def _prepare_groups(self) -> None:
@@ -206,7 +210,7 @@ class FmiInstance:
 
     def call(self, function: str, *args, param: str = "path", label: str | None = None):
         """Call ``<prefix><function>`` on the instance; raise when it fails."""
-        status = self._fn[self.PREFIX + function](self._c, *args)
+        status = self._short[function](self._c, *args)
         if status > _FMI_WARNING:
             self.fail(label or self.PREFIX + function, status, param)
 
@@ -300,15 +304,14 @@ class FmiInstance:
 
     # -- Model Exchange ------------------------------------------------------------------------
     def update_discrete_states(self) -> EventUpdate:
-        """The event iteration, until no new discrete states are needed."""
+        """The event iteration, until no new discrete states are needed or the FMU asks to
+        terminate."""
         changed = False
         for _ in range(_EVENT_ITERATIONS):
             more, terminate, states_changed, next_time = self._discrete_update()
             changed |= states_changed
-            if terminate:
-                self.fail(f"{self.DISCRETE_UPDATE} (the FMU asked to terminate)", 0)
-            if not more:
-                return EventUpdate(changed, next_time)
+            if terminate or not more:
+                return EventUpdate(changed, next_time, terminate)
         self.fail(f"{self.DISCRETE_UPDATE} (no fixed point after {_EVENT_ITERATIONS} "
                   "iterations)", 0)
 

@@ -26,6 +26,7 @@ from ..system import System
 from .culprit import culprit
 from .events import Event
 from .grid import TickGrid
+from .opaque_events import OpaqueEvents
 from .trace import Trace, logged_outputs, samples
 
 
@@ -66,6 +67,7 @@ class RunContext:
         self.feeds_through = {n: n not in self.master and any(  # CS FMUs hold their outputs
             system.blocks[n].feeds(o) for o in system.blocks[n].d.outputs)
                               for n in system.opaque}
+        self.opaque_events = OpaqueEvents(self)  # the events opaque blocks keep themselves
 
     # -- opaque blocks --------------------------------------------------------------------------
     def inputs(self, name: str, t: float, x, z, e) -> dict:
