@@ -223,8 +223,9 @@ def trust_command(folder):
 def _add_subcommands() -> None:
     from .analysis.cli import analyze, design_damping
     from .fmus.cli import fmu
+    from .studies.cli import sweep
 
-    for command in (analyze, design_damping, fmu):
+    for command in (analyze, design_damping, fmu, sweep):
         main.add_command(command)
 
     def add_trust_option(command: click.Command) -> None:

@@ -1,0 +1,110 @@
+"""Parameter sweeps and Monte Carlo studies: ``hrisim sweep`` and :func:`sweep`.
+
+A study file (``studies/*.yaml``) names the diagram (relative to the file), the space and
+the metrics::
+
+    title: Observer gain against noise
+    diagram: ../diagrams/collision.yaml
+    t_end: 2
+    grid: {observer.K_I: [1, 2, 5, 10, 20, 50, 100]}   # each key one axis (cartesian)
+    zip: {}                                           # varied with the last grid axis
+    random: {}                                        # block.param: normal(mu, sigma) ...
+    samples: 0
+    seeds: 500                                        # noise realisations per point
+    seed: 2026                                        # the study's root seed
+    metrics: ["detection:threshold=0.5,1,2"]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..core.errors import DiagramError, Problem
+from .executors import Executor, PointByPoint, ProcessPool, choose
+from .space import Distribution, Space, parse_values
+from .study import Study, run
+
+__all__ = ["Executor", "PointByPoint", "ProcessPool", "Space", "Study", "load_study", "sweep"]
+
+STUDY_KEYS = {"title", "diagram", "variant", "set", "t_end", "method", "grid", "zip", "random",
+              "samples", "seeds", "seed", "metrics"}
+
+
+def _values(key: str, value, where: str) -> list:
+    if isinstance(value, str):
+        return parse_values(value, where)
+    if isinstance(value, list):
+        return value
+    return [value]
+
+
+def build_space(grid=(), zip=(), random=(), samples=0, seeds=0, seed=0) -> Space:
+    """A :class:`Space` from (key, values) pairs or mappings; values may be ``v1,v2`` text."""
+    space = Space(samples=int(samples), seeds=int(seeds), root_seed=int(seed))
+    for key, value in dict(grid).items():
+        space.add_grid(key, _values(key, value, f"--grid {key}"))
+    for key, value in dict(zip).items():
+        space.add_zip(key, _values(key, value, f"--zip {key}"))
+    for key, value in dict(random).items():
+        space.random[key] = Distribution.parse(str(value), f"--random {key}")
+    if space.random and space.samples < 1:
+        raise DiagramError([Problem("study", None, "--random", "random axes need --samples N",
+                                    "add e.g. --samples 100")])
+    return space
+
+
+def load_study(path: str | Path) -> dict:
+    """Read a study file (safe YAML) into keyword arguments of :func:`sweep`."""
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise DiagramError([Problem(str(path), None, "study", f"cannot read it: {exc}",
+                                    "give a YAML study file")]) from exc
+    if not isinstance(data, dict) or "diagram" not in data:
+        raise DiagramError([Problem(str(path), None, "study", "a study names its diagram",
+                                    "add 'diagram: ../diagrams/NAME.yaml'")])
+    unknown = set(data) - STUDY_KEYS
+    if unknown:
+        raise DiagramError([Problem(str(path), None, "study", f"unknown key '{sorted(unknown)[0]}'",
+                                    f"use {', '.join(sorted(STUDY_KEYS))}")])
+    data["diagram"] = (path.parent / data["diagram"]).resolve()
+    return data
+
+
+def sweep(diagram=None, *, study=None, out, variant=None, set=None, grid=None, zip=None,
+          random=None, samples=0, seeds=0, seed=0, metrics=None, t_end=None, method=None,
+          workers: int | None = 1, executor: Executor | None = None, resume=False,
+          keep_signals=False, trust=None, progress=False, title=""):
+    """Run a study and return its results, one row per point, as a pandas DataFrame.
+
+    Parameters
+    ----------
+    diagram : diagram file (or give ``study``, a study file, whose keys are the defaults)
+    out : folder for the point files, results.parquet/csv, study.json, plots and index.html
+    grid : ``{"block.param": [v1, v2, ...]}``, one cartesian axis per key
+    zip : ``{"block.param": [...]}`` varied with the last grid axis
+    random, samples : ``{"block.param": "normal(mu, sigma)"}`` drawn ``samples`` times
+    seeds, seed : noise realisations per point, and the study's root seed
+    metrics : ``["overshoot", "detection:threshold=0.5,1"]`` (see hrisim.studies.measures)
+    workers : 1 runs in this process, N > 1 (or None: the cores) in a process pool
+    trust : the decision for the diagram's code; it travels to the workers
+    """
+    given = load_study(study) if study else {}
+    diagram = Path(diagram or given.get("diagram") or "")
+    if not diagram.is_file():
+        raise DiagramError([Problem(str(diagram), None, "sweep", "no such diagram file",
+                                    "give a diagram or a study file")])
+    space = build_space(grid if grid is not None else given.get("grid") or {},
+                        zip if zip is not None else given.get("zip") or {},
+                        random if random is not None else given.get("random") or {},
+                        samples or given.get("samples", 0), seeds or given.get("seeds", 0),
+                        seed or given.get("seed", 0))
+    chosen = Study(diagram, space, variant or given.get("variant"),
+                   {**(given.get("set") or {}), **(set or {})},
+                   list(metrics or given.get("metrics") or ["final_error"]),
+                   t_end if t_end is not None else given.get("t_end"),
+                   method or given.get("method"), title=title or given.get("title", ""))
+    return run(chosen, out, executor or choose(workers), resume, keep_signals, trust, progress)

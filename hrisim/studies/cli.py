@@ -1,0 +1,88 @@
+"""``hrisim sweep``: parameter sweeps and Monte Carlo studies from the command line."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from ..core.errors import DiagramError
+
+
+def _pairs(texts, option: str) -> list[tuple[str, str]]:
+    out = []
+    for text in texts:
+        key, sep, value = text.partition("=")
+        if not sep or "." not in key:
+            raise click.BadParameter(f"{text!r}: expected block.param=...", param_hint=option)
+        out.append((key.strip(), value))
+    return out
+
+
+@click.command()
+@click.argument("source", type=click.Path(dir_okay=False, exists=True))
+@click.option("--variant", "-v", help="name of one of the diagram's variants")
+@click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=VALUE",
+              help="override a parameter for every point (repeatable)")
+@click.option("--grid", multiple=True, metavar="BLOCK.PARAM=V1,V2,...",
+              help="an axis of the cartesian grid (repeatable; values with units; vectors as "
+                   "a YAML list: 'robot.q0=[[0,0,0],[0.1,0,0]]')")
+@click.option("--zip", "zips", multiple=True, metavar="BLOCK.PARAM=V1,V2,...",
+              help="varied together with the --grid before it")
+@click.option("--random", "randoms", multiple=True, metavar="BLOCK.PARAM=DIST",
+              help="normal(mu,sigma), uniform(a,b) or lognormal(mu,sigma), --samples times")
+@click.option("--samples", type=click.IntRange(min=0), default=0, help="random samples")
+@click.option("--seeds", type=click.IntRange(min=0), default=0,
+              help="noise realisations per point (every NoiseSource reseeded)")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="the root seed")
+@click.option("--metric", "metric_specs", multiple=True, metavar="NAME[:ARG=V1,V2]",
+              help="overshoot, settling, rise, final_error, reached, peak_torque, rms_torque, "
+                   "detection:threshold=..., peak_force, contact_time, min_m_kin")
+@click.option("--t-end", help="end time of every run, e.g. 3 or '3 s'")
+@click.option("--method", help="solver of every run")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="folder for results.parquet, results.csv, study.json, plots, index.html")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="processes (default: the cores; 1 runs in this process)")
+@click.option("--resume", is_flag=True, help="skip the points already recorded in --out")
+@click.option("--keep-signals", is_flag=True, help="keep each point's signals (signals/*.npz)")
+def sweep(source, variant, sets, grid, zips, randoms, samples, seeds, seed, metric_specs,
+          t_end, method, out_dir, workers, resume, keep_signals):
+    """Run SOURCE (a diagram, or a study file naming one) over a space of parameters and
+    noise seeds; one row of metrics per point."""
+    from ..cli import EXIT_INVALID, _fail
+    from ..core.loader import parse_override
+    from . import sweep as run_sweep
+
+    try:
+        is_study = _is_study(Path(source))
+        grid_axes = _pairs(grid, "--grid")
+        zip_axes = _pairs(zips, "--zip")
+        if zip_axes and not grid_axes:
+            raise click.BadParameter("a --zip varies with a --grid", param_hint="--zip")
+        df = run_sweep(None if is_study else source, study=source if is_study else None,
+                       out=out_dir, variant=variant,
+                       set=dict(parse_override(s) for s in sets) or None,
+                       grid=dict(grid_axes) or None, zip=dict(zip_axes) or None,
+                       random=dict(_pairs(randoms, "--random")) or None, samples=samples,
+                       seeds=seeds, seed=seed or 0, metrics=list(metric_specs) or None,
+                       t_end=t_end, method=method, workers=workers, resume=resume,
+                       keep_signals=keep_signals, progress=None)
+    except DiagramError as exc:
+        _fail(exc, EXIT_INVALID)
+    failed = int((df["status"] != "ok").sum())
+    click.echo(f"{len(df)} points ({failed} failed) -> {Path(out_dir) / 'index.html'}")
+    if failed:
+        sys.exit(1)
+
+
+def _is_study(path: Path) -> bool:
+    """A study file names a diagram; a diagram has blocks."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(data, dict) and "diagram" in data and "blocks" not in data

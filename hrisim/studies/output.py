@@ -1,0 +1,193 @@
+"""A study's results: ``results.parquet``, ``results.csv``, ``study.json``, plots, index.html.
+
+Plots: a heatmap per metric when the study has two grid axes (the mean over replicates);
+the median with a 5-95 % band of each metric along the first axis for Monte Carlo studies;
+ROC curves (detected against any false alarm, over the replicates, one point per
+threshold) for detection metrics; and a map coloured by each metric when the axis is a 2-D
+vector (e.g. targets of the impedance controller).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..core.results import _versions
+from .points import write_atomically
+
+NON_METRICS = {"point", "replicate", "status", "message", "where", "method", "wall_time_s"}
+
+
+def metric_columns(df, axes) -> list[str]:
+    return [c for c in df.columns if c not in NON_METRICS and c not in axes and
+            not c.startswith("seed.") and df[c].dtype.kind in "fiub" and df[c].notna().any()]
+
+
+def write_outputs(study, out: Path, rows: list[dict], executor: dict):
+    import pandas as pd
+
+    df = pd.DataFrame(rows).sort_values("point").reset_index(drop=True)
+    axes = study.space.axes()
+    for column in df.columns:  # a metric undefined at every point is a column of NaN
+        if column not in NON_METRICS and column not in axes and df[column].isna().all():
+            df[column] = df[column].astype(float)
+    for axis in axes:  # values of mixed kinds (5, "3 m") are written as text
+        if df[axis].map(type).nunique() > 1:
+            df[axis] = df[axis].astype(str)
+    df.to_parquet(out / "results.parquet", index=False)
+    df.to_csv(out / "results.csv", index=False)
+    images = draw(study, df, out)
+    info = {**study.spec(), "title": study.title, "executor": executor,
+            "status": {k: int(v) for k, v in df["status"].value_counts().items()},
+            "versions": {**_versions(), "pandas": pd.__version__},
+            "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "plots": images}
+    write_atomically(out / "study.json", json.dumps(info, indent=2, default=str))
+    write_atomically(out / "index.html", page(study, df, axes, info))
+    return df
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text.replace("%", "pct")).strip("_")
+
+
+def draw(study, df, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = df[df["status"] == "ok"]
+    axes = study.space.axes()
+    if ok.empty or not axes:
+        return []
+    (out / "plots").mkdir(exist_ok=True)
+    images = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / "plots" / name, dpi=90)
+        plt.close(fig)
+        images.append(f"plots/{name}")
+
+    columns = metric_columns(ok, axes)
+    monte_carlo = study.space.seeds > 1 or study.space.samples > 1
+    grid_axes = [k for g in study.space.groups for k in list(g)[:1]]
+    for column in columns:
+        values = ok[column].astype(float)
+        if len(grid_axes) == 2:
+            table = ok.assign(v=values).pivot_table("v", grid_axes[1], grid_axes[0], "mean")
+            fig, ax = plt.subplots(figsize=(5.5, 4))
+            image = ax.imshow(table.to_numpy(float), origin="lower", aspect="auto")
+            ax.set_xticks(range(table.shape[1]), [str(c) for c in table.columns])
+            ax.set_yticks(range(table.shape[0]), [str(i) for i in table.index])
+            ax.set_xlabel(grid_axes[0])
+            ax.set_ylabel(grid_axes[1])
+            fig.colorbar(image, ax=ax, label=column)
+            for (i, j), v in np.ndenumerate(table.to_numpy(float)):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
+            ax.set_title(column)
+            save(fig, f"heatmap_{_slug(column)}.png")
+        elif _is_plane(ok[axes[0]]):
+            xy = np.array([json.loads(v) for v in ok[axes[0]]], float)
+            fig, ax = plt.subplots(figsize=(5, 4.5))
+            image = ax.scatter(xy[:, 0], xy[:, 1], c=values, s=60, cmap="viridis")
+            ax.set_aspect("equal")
+            ax.set_xlabel(f"{axes[0]} x")
+            ax.set_ylabel(f"{axes[0]} y")
+            fig.colorbar(image, ax=ax, label=column)
+            ax.set_title(column)
+            save(fig, f"map_{_slug(column)}.png")
+        elif monte_carlo and ok[axes[0]].dtype.kind in "fi":
+            groups = ok.assign(v=values).groupby(axes[0])["v"]
+            q = groups.quantile([0.05, 0.5, 0.95]).unstack()
+            fig, ax = plt.subplots(figsize=(5.5, 3.6))
+            ax.fill_between(q.index, q[0.05], q[0.95], alpha=0.3, label="5-95 %")
+            ax.plot(q.index, q[0.5], "o-", label="median")
+            if ok[axes[0]].min() > 0 and ok[axes[0]].max() / ok[axes[0]].min() > 20:
+                ax.set_xscale("log")
+            ax.set_xlabel(axes[0])
+            ax.set_ylabel(column)
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+            save(fig, f"band_{_slug(column)}.png")
+    roc = roc_table(ok, axes[0])
+    if roc is not None:
+        fig, ax = plt.subplots(figsize=(5, 4.2))
+        for value, part in roc.groupby(axes[0]):
+            part = part.sort_values("false_alarm_probability")
+            ax.plot(part["false_alarm_probability"], part["detection_probability"], "o-",
+                    label=f"{axes[0]} = {value:g}")
+        ax.set_xlabel("P(false alarm in a run)")
+        ax.set_ylabel("P(detected)")
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_ylim(-0.02, 1.02)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        ax.set_title("ROC over thresholds")
+        save(fig, "roc.png")
+    return images
+
+
+def _is_plane(column) -> bool:
+    try:
+        return all(np.shape(json.loads(v)) == (2,) for v in column)
+    except (TypeError, ValueError):
+        return False
+
+
+def roc_table(ok, axis: str):
+    """Per axis value and threshold: P(detected), P(false alarm), median and 95th percentile
+    of the delay over the replicates; ``None`` without detection columns."""
+    import pandas as pd
+
+    thresholds = [c.split("@", 1)[1] for c in ok.columns if c.startswith("detection_delay@")]
+    if not thresholds or ok[axis].dtype.kind not in "fi":
+        return None
+    rows = []
+    for value, part in ok.groupby(axis):
+        for th in thresholds:
+            delay = part[f"detection_delay@{th}"].astype(float)
+            rows.append({axis: value, "threshold": float(th),
+                         "detection_probability": float(delay.notna().mean()),
+                         "false_alarm_probability": float((part[f"false_alarms@{th}"] > 0).mean()),
+                         "false_alarm_rate_per_s": float(part[f"false_alarm_rate@{th}"].mean()),
+                         "delay_median_s": float(delay.median()),
+                         "delay_p95_s": float(delay.quantile(0.95)), "runs": len(part)})
+    return pd.DataFrame(rows)
+
+
+def page(study, df, axes, info) -> str:
+    esc = html.escape
+    failed = df[df["status"] != "ok"]
+    parts = ["<!doctype html><meta charset='utf-8'>",
+             f"<title>hrisim study: {esc(study.title or study.diagram.name)}</title>",
+             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+             "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 5px;"
+             "font-size:12px}img{max-width:49%}</style>",
+             f"<h1>{esc(study.title or 'Study of ' + study.diagram.name)}</h1>",
+             f"<p><code>{esc(str(study.diagram))}</code>"
+             f"{' variant ' + esc(study.variant) if study.variant else ''}: "
+             f"{len(df)} points ({esc(json.dumps(info['status']))}) over "
+             f"{esc(', '.join(axes) or 'no axis')}, {study.space.seeds or 'the diagram'}"
+             f"{' seeds' if study.space.seeds else chr(39) + 's seeds'}, root seed "
+             f"{study.space.root_seed}; {info['executor']['name']} in "
+             f"{info['executor']['wall_time_s']:.1f} s. Metrics: "
+             f"{esc(', '.join(study.metrics))}. Data: <a href='results.csv'>results.csv</a>, "
+             "<a href='results.parquet'>results.parquet</a>, "
+             "<a href='study.json'>study.json</a>.</p>"]
+    roc = roc_table(df[df["status"] == "ok"], axes[0]) if axes else None
+    if roc is not None:
+        parts.append("<h2>Detection</h2>" + roc.to_html(index=False, float_format="%.4g"))
+    parts.extend(f"<img src='{esc(i)}'>" for i in info["plots"])
+    if len(failed):
+        parts.append("<h2>Failed points</h2>" + failed[["point", *axes, "message"]]
+                     .to_html(index=False))
+    summary = df.drop(columns=[c for c in ("message", "where") if c in df]).head(200)
+    parts.append("<h2>Points</h2>" + summary.to_html(index=False, float_format="%.4g",
+                                                     na_rep="null"))
+    return "\n".join(parts)

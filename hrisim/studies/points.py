@@ -1,0 +1,126 @@
+"""Running one point of a study, anywhere: in the study's process or in a worker.
+
+A :class:`Task` is a small picklable value (the diagram file, the point, the metrics and the
+user's trust decision), so every executor runs the same :func:`run_point`. The point's row
+is written atomically to ``points/NNNNNN.json`` before it is returned: a study killed at any
+moment keeps every finished point and no half-written one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import traceback
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.block import TableSource
+from ..core.trust import Trust
+from .measures import MetricSpec, evaluate, signals_for
+from .space import Point, noise_seed
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs to run one point."""
+
+    diagram: str
+    variant: str | None
+    overrides: tuple  # ((block.param, value), ...) of --set
+    point: Point
+    root_seed: int
+    t_end: float | None
+    method: str | None
+    metrics: tuple[str, ...]
+    trust: dict  # Trust.to_json(): the user's decision travels with the study
+    out_dir: str
+    keep_signals: bool = False
+
+
+def point_file(out_dir: str | Path, index: int) -> Path:
+    return Path(out_dir) / "points" / f"{index:06d}.json"
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``path``, flush it, then rename it."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+_LOADED: OrderedDict = OrderedDict()  # a few diagrams per process, by their parameter values
+_KEEP = 4
+
+
+def _diagram(task: Task):
+    """The loaded diagram for the task's parameter values (seeds excluded: they only change
+    the noise tables, drawn at run time), from this process's small cache."""
+    from ..core.diagram import load
+
+    overrides = {**dict(task.overrides), **task.point.values}
+    key = (task.diagram, task.variant, json.dumps(overrides, sort_keys=True, default=str))
+    if key not in _LOADED:
+        _LOADED[key] = load(task.diagram, task.variant, overrides,
+                            trust=Trust.from_json(task.trust))
+        if len(_LOADED) > _KEEP:
+            _LOADED.popitem(last=False)
+    _LOADED.move_to_end(key)
+    return _LOADED[key]
+
+
+def reseed(d, root_seed: int, replicate: int | None) -> dict[str, int]:
+    """Give every enabled noise source of ``d`` its seed for ``replicate``; the seeds used."""
+    seeds = {}
+    for name, block in d.blocks.items():
+        if isinstance(block, TableSource) and "seed" in block.p and name not in d.disabled:
+            if replicate is not None:
+                block.p["seed"] = noise_seed(root_seed, replicate, name)
+            seeds[name] = int(block.p["seed"])
+    return seeds
+
+
+def _clean(value):
+    if value is None:
+        return None
+    value = float(value)
+    return None if math.isnan(value) else value
+
+
+def run_point(task: Task) -> dict:
+    """Run one point; return (and write) its row: index, parameters, seeds, metrics, status."""
+    point = task.point
+    row = {"point": point.index, **{k: _cell(v) for k, v in point.values.items()},
+           "replicate": point.replicate}
+    start = time.perf_counter()
+    try:
+        d = _diagram(task)
+        row.update({f"seed.{k}": v for k, v in reseed(d, task.root_seed,
+                                                      point.replicate).items()})
+        specs = [MetricSpec.parse(m) for m in task.metrics]
+        res = d.simulate(t_end=task.t_end, method=task.method, log=signals_for(d, specs),
+                         progress=False)
+        row.update({k: _clean(v) for k, v in evaluate(d, res, specs).items()})
+        row.update(status="ok", message="", method=res.method)
+        if task.keep_signals:
+            np.savez_compressed(Path(task.out_dir) / "signals" / f"{point.index:06d}.npz",
+                                time=res.time, **res.signals)
+    except Exception as exc:  # a failed point is recorded and the study goes on
+        last = traceback.extract_tb(exc.__traceback__)[-1]
+        row.update(status="failed", message=f"{type(exc).__name__}: {exc}"[:2000],
+                   where=f"{Path(last.filename).name}:{last.lineno}")
+    row["wall_time_s"] = time.perf_counter() - start
+    write_atomically(point_file(task.out_dir, point.index), json.dumps(row))
+    return row
+
+
+def _cell(value):
+    """A parameter value as one table cell (vectors and unit strings as text)."""
+    return value if isinstance(value, (int, float, str, bool)) else json.dumps(value)

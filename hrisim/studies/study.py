@@ -1,0 +1,103 @@
+"""A study: a diagram, a space of points, metrics, and where the results go.
+
+``run`` writes each point's row as it finishes (``points/``), skips the recorded ones with
+``resume``, and at the end gathers them into ``results.parquet``, ``results.csv``,
+``study.json``, the plots and ``index.html``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..core.errors import DiagramError, Problem
+from ..core.trust import Trust, decide
+from .executors import Executor, choose
+from .measures import MetricSpec
+from .points import Task, point_file, write_atomically
+from .space import Space
+
+DEFAULT_METRICS = ("final_error",)
+
+
+@dataclass
+class Study:
+    """Everything that defines a study's results (the executor does not)."""
+
+    diagram: Path
+    space: Space
+    variant: str | None = None
+    sets: dict = field(default_factory=dict)
+    metrics: list[str] = field(default_factory=lambda: list(DEFAULT_METRICS))
+    t_end: float | None = None
+    method: str | None = None
+    plots: list[dict] = field(default_factory=list)
+    title: str = ""
+
+    def spec(self) -> dict:
+        """The definition written to ``study.json``; ``--resume`` requires the same one."""
+        return {"diagram": str(self.diagram.resolve()),
+                "diagram_sha256": hashlib.sha256(self.diagram.read_bytes()).hexdigest(),
+                "variant": self.variant, "set": {k: str(v) for k, v in self.sets.items()},
+                "space": self.space.to_json(), "metrics": list(self.metrics),
+                "t_end": self.t_end, "method": self.method}
+
+
+def _problem(where: str, message: str, fix: str) -> DiagramError:
+    return DiagramError([Problem("study", None, where, message, fix)])
+
+
+def _prepare(study: Study, out: Path, resume: bool, keep_signals: bool) -> set[int]:
+    """Make the output folder; the indices of the points already recorded (with resume)."""
+    spec_file = out / "points" / "spec.json"
+    spec = json.dumps(study.spec(), sort_keys=True)
+    if spec_file.exists():
+        if not resume:
+            raise _problem("--out", f"{out} already holds a study",
+                           "add --resume to finish it, or give another --out")
+        if spec_file.read_text() != spec:
+            raise _problem("--resume", f"{out} holds a different study (diagram, space or "
+                           "metrics changed)", "resume with the same options, or another --out")
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    if keep_signals:
+        (out / "signals").mkdir(exist_ok=True)
+    write_atomically(spec_file, spec)
+    return {int(p.stem) for p in (out / "points").glob("[0-9]*.json")}
+
+
+def run(study: Study, out: str | Path, executor: Executor | None = None, resume=False,
+        keep_signals=False, trust: Trust | bool | None = None, progress: bool | None = None):
+    """Run ``study`` into ``out``; return its results as a pandas DataFrame."""
+    from tqdm import tqdm
+
+    from .output import write_outputs
+
+    out = Path(out)
+    for spec in study.metrics:
+        MetricSpec.parse(spec)  # bad metrics fail before anything runs
+    points = study.space.points()
+    done = _prepare(study, out, resume, keep_signals)
+    executor = executor or choose(None)
+    decision = decide(trust).to_json()
+    tasks = (Task(str(study.diagram.resolve()), study.variant, tuple(study.sets.items()), p,
+                  study.space.root_seed, study.t_end, study.method, tuple(study.metrics),
+                  decision, str(out), keep_signals)
+             for p in points if p.index not in done)
+    started = time.perf_counter()
+    failed = 0
+    with tqdm(total=len(points), initial=len(done & {p.index for p in points}),
+              unit="point", disable=None if progress is None else not progress,
+              dynamic_ncols=True) as bar:
+        for row in executor.run(tasks):
+            failed += row["status"] != "ok"
+            bar.set_postfix(failed=failed, refresh=False)
+            bar.update()
+    wall = time.perf_counter() - started
+    rows = [json.loads(point_file(out, p.index).read_text()) for p in points]
+    return write_outputs(study, out, rows, {
+        "name": executor.name, "workers": getattr(executor, "workers", None),
+        "wall_time_s": wall, "points_run": len(points) - len(done & {p.index for p in points}),
+        "points_resumed": len(done & {p.index for p in points}), "trust": decision})

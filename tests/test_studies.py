@@ -1,0 +1,188 @@
+"""Studies: the space, the seeds, the executors, the outputs, resume after a kill, the CLI."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import cli_env, hrisim_cli
+from hrisim.analysis import metrics
+
+import hrisim
+from hrisim.core.errors import DiagramError
+from hrisim.studies import build_space
+from hrisim.studies.executors import PointByPoint, ProcessPool
+from hrisim.studies.space import noise_seed, parse_values, stable_hash
+
+ROOT = Path(__file__).resolve().parents[1]
+PD = ROOT / "diagrams" / "joint_pd_zeta.yaml"
+COLLISION = ROOT / "diagrams" / "collision.yaml"
+NOISE = ROOT / "tests" / "diagrams" / "noise.yaml"
+
+
+def test_noise_seed_depends_on_root_replicate_and_name_only():
+    a = noise_seed(7, 3, "noise")
+    assert a == noise_seed(7, 3, "noise")  # same in every process: no salted hash()
+    assert len({a, noise_seed(8, 3, "noise"), noise_seed(7, 4, "noise"),
+                noise_seed(7, 3, "arm.noise")}) == 4
+    assert stable_hash("noise") == int.from_bytes(hashlib.sha256(b"noise").digest()[:4],
+                                                  "little")
+
+
+def test_grid_zip_random_and_seeds_make_the_points():
+    space = build_space(grid={"a.k": "1,2,3", "b.k": [10, 20]}, zip={"b.m": "5 ms,6 ms"},
+                        random={"c.k": "uniform(2, 4)"}, samples=2, seeds=3, seed=1)
+    points = space.points()
+    assert len(points) == 3 * 2 * 2 * 3
+    assert [p.index for p in points] == list(range(36))
+    first = points[0].values
+    assert first["a.k"] == 1 and first["b.k"] == 10 and first["b.m"] == "5 ms"
+    assert {p.values["b.m"] for p in points if p.values["b.k"] == 20} == {"6 ms"}
+    draws = {p.values["c.k"] for p in points}
+    assert len(draws) == 2 and all(2 <= v <= 4 for v in draws)
+    assert [p.replicate for p in points[:4]] == [0, 1, 2, 0]
+    # the draws come from the root seed alone
+    again = build_space(grid={"a.k": "1"}, random={"c.k": "uniform(2, 4)"}, samples=2, seed=1)
+    assert {p.values["c.k"] for p in again.points()} == draws
+
+
+def test_bad_axes_say_what_is_wrong():
+    with pytest.raises(DiagramError, match="as many values"):
+        build_space(grid={"a.k": "1,2"}, zip={"a.m": "1,2,3"})
+    with pytest.raises(DiagramError, match="not a distribution"):
+        build_space(random={"a.k": "gauss(1, 2)"}, samples=3)
+    with pytest.raises(DiagramError, match="--samples"):
+        build_space(random={"a.k": "normal(1, 2)"})
+    assert parse_values("[[0, 0, 0], [0.1, 0, 0]]", "x") == [[0, 0, 0], [0.1, 0, 0]]
+    assert parse_values("5, 1 ms", "x") == [5, "1 ms"]
+
+
+def test_a_grid_sweep_gives_the_metrics_of_each_run(tmp_path):
+    df = hrisim.sweep(PD, grid={"pd.Kp": [5, 25], "pd.zeta": [0.3, 1]}, t_end=0.6,
+                      metrics=["overshoot", "settling:band=0.05", "peak_torque"],
+                      out=tmp_path / "s")
+    assert isinstance(df, pd.DataFrame) and len(df) == 4 and set(df["status"]) == {"ok"}
+    for _, row in df.iterrows():  # the same figures from a run of the diagram itself
+        d = hrisim.load(PD, set={"pd.Kp": row["pd.Kp"], "pd.zeta": row["pd.zeta"]})
+        res = d.simulate(t_end=0.6)
+        units, _ = metrics.overshoot_per_axis(res["robot.q"], [0, 0, 0])
+        assert [row[f"overshoot[{i}]"] for i in range(3)] == pytest.approx(units, abs=1e-12)
+        assert row["peak_torque"] == pytest.approx(np.max(np.abs(res["motors.out"])))
+        settle = metrics.settling_time(res.time, res["robot.q"], 0.0, 0.05)
+        assert (np.isnan(row["settling_5%"]) if settle is None else
+                row["settling_5%"] == pytest.approx(settle))
+    out = tmp_path / "s"
+    assert pd.read_parquet(out / "results.parquet").equals(df)
+    assert len(pd.read_csv(out / "results.csv")) == 4
+    info = json.loads((out / "study.json").read_text())
+    assert info["diagram_sha256"] and info["space"]["points"] == 4
+    assert info["executor"]["name"] == "point-by-point" and "casadi" in info["versions"]
+    assert (out / "plots" / "heatmap_peak_torque.png").is_file()
+    assert "heatmap_peak_torque.png" in (out / "index.html").read_text()
+
+
+def test_seeded_points_have_the_noise_of_their_replicate_whatever_the_executor(tmp_path):
+    kwargs = dict(grid={"noise.std": ["[0.1, 0.5]", "[0.2, 1.0]"]}, seeds=3, seed=11,
+                  metrics=["peak_force:signal=meas.out"])
+    serial = hrisim.sweep(NOISE, out=tmp_path / "a", executor=PointByPoint(), **kwargs)
+    pooled = hrisim.sweep(NOISE, out=tmp_path / "b", executor=ProcessPool(2), **kwargs)
+    columns = ["point", "seed.noise", "peak_force"]
+    assert serial[columns].equals(pooled[columns])
+    for _, row in serial.iterrows():
+        assert row["seed.noise"] == noise_seed(11, int(row["replicate"]), "noise")
+        d = hrisim.load(NOISE, set={"noise.std": row["noise.std"],
+                                    "noise.seed": int(row["seed.noise"])})
+        assert row["peak_force"] == metrics.peak_norm(d.simulate()["meas.out"])
+    # replicate k draws the same noise at every std (common random numbers)
+    assert serial.groupby("replicate")["seed.noise"].nunique().eq(1).all()
+
+
+def test_detection_thresholds_are_evaluated_on_the_same_runs(tmp_path):
+    df = hrisim.sweep(COLLISION, grid={"observer.K_I": [10]}, seeds=2, t_end=1.1,
+                      metrics=["detection:threshold=0.5,3"], out=tmp_path / "d")
+    assert len(df) == 2  # one run per seed, two thresholds each
+    loose, strict = df["false_alarms@0.5"], df["false_alarms@3"]
+    assert (loose >= strict).all() and (loose > 0).all()
+    assert (df["detection_delay@3"] >= df["detection_delay@0.5"]).all()
+    assert (tmp_path / "d" / "plots" / "roc.png").is_file()
+
+
+def test_a_failed_point_is_recorded_and_the_study_goes_on(tmp_path):
+    result = hrisim_cli("sweep", PD, "--grid", "pd.Kp=5,-3 m,25", "--t-end", "0.5",
+                        "--workers", "1", "--out", tmp_path / "f")
+    assert result.exit_code == 1, result.output
+    df = pd.read_csv(tmp_path / "f" / "results.csv")
+    assert df["status"].tolist() == ["ok", "failed", "ok"]
+    assert "pd.Kp" in df.loc[1, "message"] or "Kp" in df.loc[1, "message"]
+
+
+def test_command_line_errors_exit_2(tmp_path):
+    bad = hrisim_cli("sweep", PD, "--grid", "pd.Kp=5", "--metric", "smoothness",
+                     "--out", tmp_path / "x")
+    assert bad.exit_code == 2 and "unknown metric 'smoothness'" in bad.output
+    ok = hrisim_cli("sweep", PD, "--grid", "pd.Kp=5", "--t-end", "0.2", "--workers", "1",
+                    "--out", tmp_path / "y")
+    assert ok.exit_code == 0, ok.output
+    again = hrisim_cli("sweep", PD, "--grid", "pd.Kp=5", "--t-end", "0.2", "--workers", "1",
+                       "--out", tmp_path / "y")
+    assert again.exit_code == 2 and "--resume" in again.output
+    other = hrisim_cli("sweep", PD, "--grid", "pd.Kp=6", "--t-end", "0.2", "--resume",
+                       "--workers", "1", "--out", tmp_path / "y")
+    assert other.exit_code == 2 and "different study" in other.output
+
+
+def test_a_study_file_runs_and_resume_after_kill_9_redoes_nothing(tmp_path):
+    study = tmp_path / "study.yaml"
+    study.write_text(f"diagram: {COLLISION}\nt_end: 0.3\ngrid: {{observer.K_I: [5, 10]}}\n"
+                     "seeds: 10\nseed: 3\nmetrics: ['detection:threshold=2']\n")
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "hrisim.cli", "sweep", str(study), "--workers", "1",
+               "--out", str(out)]
+    process = subprocess.Popen(command, env=cli_env(), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while len(list((out / "points").glob("0*.json"))) < 3 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    before = {p.name: p.read_bytes() for p in (out / "points").glob("0*.json")}
+    assert 3 <= len(before) < 20 and not (out / "results.csv").exists()
+    for text in before.values():
+        json.loads(text)  # every recorded point is whole
+    resumed = subprocess.run(command + ["--resume"], env=cli_env(), capture_output=True,
+                             text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    after = {p.name: p.read_bytes() for p in (out / "points").glob("0*.json")}
+    assert len(after) == 20 and all(after[name] == data for name, data in before.items())
+    df = pd.read_parquet(out / "results.parquet")
+    assert df["point"].tolist() == list(range(20)) and set(df["status"]) == {"ok"}
+    info = json.loads((out / "study.json").read_text())
+    assert info["executor"]["points_resumed"] == len(before)
+    assert info["executor"]["points_run"] == 20 - len(before)
+
+
+def test_the_trust_decision_travels_to_the_workers(tmp_path):
+    diagram = ROOT / "tests" / "diagrams" / "user_blocks.yaml"
+    kwargs = dict(grid={"affine.a": [1.0, 2.0]}, metrics=["peak_force:signal=affine.out"],
+                  executor=ProcessPool(1))
+    refused = hrisim.sweep(diagram, out=tmp_path / "no", trust=False, **kwargs)
+    assert set(refused["status"]) == {"failed"}
+    assert refused["message"].str.contains("untrusted").all()
+    env = os.environ.get("PYTHONPATH", "")
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "tests"), env])
+    try:
+        allowed = hrisim.sweep(diagram, out=tmp_path / "yes", trust=True, **kwargs)
+    finally:
+        os.environ["PYTHONPATH"] = env
+    assert set(allowed["status"]) == {"ok"}
+    # affine.out = a (2 t) - 1 on 0 <= t <= 1: its peak magnitude is max(1, 2 a - 1)
+    assert allowed["peak_force"].tolist() == pytest.approx([1.0, 3.0])
