@@ -14,7 +14,7 @@ import yaml
 from .block import Block, ParamError, PortError
 from .errors import DiagramError, Problem, did_you_mean
 from .registry import block_types, import_module, resolve
-from .trust import Trust, block_code, decide, module_code
+from .trust import COMMAND_LINE, Trust, block_code, decide, module_code
 from .wiring import Endpoint, parse_connection
 from .yamlio import LineDict, line_of, load_yaml
 
@@ -31,7 +31,6 @@ TOP_KEYS = {
     "events": "state events (threshold crossings)",
     "variants": "named parameter sets",
 }
-COMMAND_LINE = "<command line>"
 
 
 @dataclass
@@ -82,9 +81,9 @@ class _Reader:
         self.trust = trust
         self.refused: dict[str, list[str]] = {}  # file -> imports refused for want of trust
 
-    def consent(self, file, line, where, code: str | None) -> bool:
-        """Whether ``code`` named at ``file:line`` may run; a refusal is recorded."""
-        refusal = self.trust.refusal(file, line, where, code)
+    def consent(self, places, where, code: str | None) -> bool:
+        """Whether ``code`` shaped at ``places`` (file, line) may run; a refusal is recorded."""
+        refusal = self.trust.refusal(places, where, code)
         if refusal is not None:
             self.out.untrusted.append(refusal)
         return refusal is None
@@ -106,8 +105,8 @@ class _Reader:
                 self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
                              did_you_mean(key, TOP_KEYS))
         for i, module in enumerate(data.get("imports", []) or []):
-            if not self.consent(file, line_of(data["imports"], i) or line_of(data, "imports"),
-                                "imports", module_code(module)):
+            line = line_of(data["imports"], i) or line_of(data, "imports")
+            if not self.consent([(file, line)], "imports", module_code(module)):
                 self.refused.setdefault(file, []).append(module)
                 continue
             try:
@@ -116,7 +115,7 @@ class _Reader:
                 self.problem(file, line_of(data, "imports"), "imports",
                              f"cannot import '{module}': {exc}",
                              "put the module next to the diagram or on PYTHONPATH")
-        settings = self._settings(path, data, overrides, variant)
+        settings = self._settings(path, data, overrides, variant, place)
         blocks = data.get("blocks") or {}
         if not isinstance(blocks, dict):
             self.problem(file, line_of(data, "blocks"), "blocks", "blocks must be a mapping",
@@ -151,7 +150,9 @@ class _Reader:
         return data
 
     # -- parameters, variants and --set, grouped by block -----------------------------------
-    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None) -> dict:
+    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None,
+                  place: tuple[str, int | None]) -> dict:
+        """``overrides`` come from ``place``: the command line, or a Subsystem block."""
         file = str(path)
         grouped: dict[str, dict] = {}
 
@@ -192,7 +193,7 @@ class _Reader:
                         put(key, value, where)
         for key, value in overrides.items():
             if not key.startswith("__"):
-                put(key, value, (COMMAND_LINE, None))
+                put(key, value, place)
         solver = grouped.pop("solver", {})
         if not self.out.solver and isinstance(data.get("solver"), dict):
             self.out.solver = dict(data["solver"])
@@ -218,7 +219,7 @@ class _Reader:
             self.out.subsystems.add(full)
             self._subsystem(path, full, values, lines, line)
             return
-        if not self.consent(file, line_of(spec, "type"), full,
+        if not self.consent([(file, line_of(spec, "type")), *lines.values()], full,
                             block_code(str(spec["type"]), values, block_types(),
                                        self.refused.get(file, []))):
             return
