@@ -10,4 +10,4 @@ grid:
 seeds: 500
 seed: 2026
 metrics:
-  - "detection:threshold=0.5,1,1.5,2,3,4"
+  - "detection:threshold=0.25,0.5,0.75,1,1.25,1.5,2,3,4"

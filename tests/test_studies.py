@@ -186,3 +186,53 @@ def test_the_trust_decision_travels_to_the_workers(tmp_path):
     assert set(allowed["status"]) == {"ok"}
     # affine.out = a (2 t) - 1 on 0 <= t <= 1: its peak magnitude is max(1, 2 a - 1)
     assert allowed["peak_force"].tolist() == pytest.approx([1.0, 3.0])
+
+
+def test_a_batch_of_seeds_equals_the_runs_one_by_one():
+    from hrisim.core.results import Result
+    from hrisim.studies.batch import batchable, run_batch
+    from hrisim.studies.points import reseed
+
+    d = hrisim.load(COLLISION)
+    log = ["observer.r", "robot.q"]
+    prepared = []
+    for k in range(3):
+        reseed(d, 5, k)
+        prepared.append(d.prepare(0.3, None, log=log, progress=False))
+    assert all(batchable(run) for run, _, _ in prepared)
+    traces = run_batch([run for run, _, _ in prepared])
+    for k, (trace, (_, names, s)) in enumerate(zip(traces, prepared)):
+        reseed(d, 5, k)
+        alone = d.simulate(t_end=0.3, log=log, progress=False)
+        batched = Result(d, trace, names, s)
+        assert np.array_equal(batched.time, alone.time)
+        for name in log:
+            assert np.max(np.abs(batched[name] - alone[name])) <= 1e-12
+    first, second = (Result(d, t, n, s) for t, (_, n, s) in zip(traces[:2], prepared[:2]))
+    assert np.max(np.abs(first["observer.r"] - second["observer.r"])) > 1e-3  # other noise
+
+
+def test_the_best_detector_is_the_fastest_without_false_alarms(tmp_path):
+    from hrisim.studies.findings import best_detector
+
+    rows = []
+    for k_i, delays, alarms in ((1, [0.3, 0.32, 0.31], [0, 0, 0]),
+                                (5, [0.05, 0.06, 0.07], [0, 0, 0]),
+                                (10, [0.01, 0.01, 0.02], [0, 1, 0])):
+        for replicate, (delay, alarm) in enumerate(zip(delays, alarms)):
+            rows.append({"K": k_i, "replicate": replicate, "detection_delay@1": delay,
+                         "false_alarms@1": alarm, "false_alarm_rate@1": alarm / 1.0})
+    best = best_detector(pd.DataFrame(rows), "K", resamples=50)
+    assert best["K"] == 5 and best["delay_median_s"] == pytest.approx(0.06)
+    assert best["false_alarm_probability_95_upper"] == pytest.approx(1 - 0.05 ** (1 / 3))
+    assert 0.05 <= best["delay_median_95ci_s"][0] <= best["delay_median_95ci_s"][1] <= 0.07
+
+
+def test_diagrams_that_differ_in_noise_seeds_share_one_compiled_system():
+    a = hrisim.load(COLLISION, set={"noise.seed": 3})
+    b = hrisim.load(COLLISION, set={"noise.seed": 4})
+    assert a.system is b.system  # nothing rebuilt for another seed
+    ra, rb = (d.simulate(t_end=0.05, log=["observer.r"]) for d in (a, b))
+    again = a.simulate(t_end=0.05, log=["observer.r"])
+    assert np.max(np.abs(ra["observer.r"] - rb["observer.r"])) > 1e-3
+    assert np.array_equal(ra["observer.r"], again["observer.r"])

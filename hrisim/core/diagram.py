@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .block import ParamError
+from .block import ParamError, TableSource
 from .errors import DiagramError, Problem, did_you_mean
 from .graph import Graph, check
 from .loader import Loaded, inner_output, parse_override, read_diagram
@@ -32,10 +32,12 @@ COMPILED_FALLBACK = {"cvodes": "scipy", "casadi-rk4": "rk4"}
 
 
 def structure_key(loaded: Loaded, graph: Graph) -> str:
-    """A hash of everything that shapes the compiled function (not tunable values)."""
+    """A hash of everything that shapes the compiled function (not tunable values, nor the
+    seeds of table sources: their tables are drawn when a run starts)."""
     parts = []
     for name, block in loaded.blocks.items():
-        structural = {k: v for k, v in block.p.items() if block.params[k].kind != "array"}
+        structural = {k: v for k, v in block.p.items() if block.params[k].kind != "array"
+                      and not (k == "seed" and isinstance(block, TableSource))}
         shapes = {k: list(np.shape(v)) for k, v in block.tunables().items()}
         parts.append([name, type(block).__module__, block.type_name, repr(structural), shapes,
                       block.in_size, block.out_size, block.d.x0.size, block.d.z0.size])
@@ -198,6 +200,13 @@ class Diagram:
         """
         from .results import Result
 
+        run, names, s = self.prepare(t_end, method, step, log, progress, settings)
+        return Result(self, run.run(), names, s)
+
+    def prepare(self, t_end=None, method=None, step=None, log=None, progress=None,
+                settings: SolverSettings | None = None) -> tuple[Run, list[str], SolverSettings]:
+        """The run that :meth:`simulate` would do, not yet run (its noise tables drawn), with
+        the logged names and the settings: what a batch of runs of one structure is made of."""
         s = SolverSettings(**vars(settings or self.settings))
         if t_end is not None:
             s.t_end = float(parse(t_end, "s"))
@@ -224,9 +233,7 @@ class Diagram:
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
         keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
-        run = Run(self.system, s, self.system.p0(), self._events(), progress, keys)
-        trace = run.run()
-        return Result(self, trace, names, s)
+        return Run(self.system, s, self.system.p0(), self._events(), progress, keys), names, s
 
 
 def load(path: str | Path, variant: str | None = None, set: dict | list | None = None,

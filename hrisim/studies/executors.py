@@ -14,6 +14,7 @@ import os
 from collections.abc import Iterable, Iterator
 from typing import Protocol
 
+from .batch import task_groups
 from .points import Task, run_point
 
 
@@ -35,28 +36,37 @@ class PointByPoint:
             yield run_point(task)
 
 
+def run_points(tasks: list[Task]) -> list[dict]:
+    return [run_point(task) for task in tasks]
+
+
 class ProcessPool:
-    """A pool of ``workers`` processes (default: the cores). At most two tasks per worker are
-    in flight, so memory stays bounded however many points the study has."""
+    """A pool of ``workers`` processes (default: the cores), each given up to ``chunk``
+    points of one parameter point at a time (its loaded diagram is reused). At most two
+    chunks per worker are in flight, so memory stays bounded however many points the study
+    has."""
 
     name = "process-pool"
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, chunk: int = 16):
         self.workers = workers or os.cpu_count() or 1
+        self.chunk = chunk
 
     def run(self, tasks: Iterable[Task]) -> Iterator[dict]:
         context = multiprocessing.get_context("spawn")  # no inherited CasADi or plot state
         pending: set[cf.Future] = set()
         with cf.ProcessPoolExecutor(self.workers, mp_context=context) as pool:
-            for task in tasks:
+            for group in task_groups(tasks, self.chunk):
                 if len(pending) >= 2 * self.workers:
                     done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                    yield from (f.result() for f in done)
-                pending.add(pool.submit(run_point, task))
+                    yield from (row for f in done for row in f.result())
+                pending.add(pool.submit(run_points, group))
             for future in cf.as_completed(pending):
-                yield future.result()
+                yield from future.result()
 
 
 def choose(workers: int | None) -> Executor:
-    """``--workers 1`` runs in this process; otherwise a process pool."""
+    """``--workers 1`` runs in this process; otherwise a process pool. (Batches of the
+    compiled tick, :class:`~hrisim.studies.batch.Batched`, give the same numbers but are
+    slower under CasADi's virtual machine: see benchmarks/studies.py.)"""
     return PointByPoint() if workers == 1 else ProcessPool(workers)

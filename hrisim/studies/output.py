@@ -43,12 +43,22 @@ def write_outputs(study, out: Path, rows: list[dict], executor: dict):
     df.to_csv(out / "results.csv", index=False)
     images = draw(study, df, out)
     info = {**study.spec(), "title": study.title, "executor": executor,
+            "best_detector": _best_detector(df, axes),
             "status": {k: int(v) for k, v in df["status"].value_counts().items()},
             "versions": {**_versions(), "pandas": pd.__version__},
             "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "plots": images}
     write_atomically(out / "study.json", json.dumps(info, indent=2, default=str))
     write_atomically(out / "index.html", page(study, df, axes, info))
     return df
+
+
+def _best_detector(df, axes):
+    from .findings import best_detector
+
+    ok = df[df["status"] == "ok"]
+    if not axes or ok.empty or ok["replicate"].isna().all():
+        return None
+    return best_detector(ok, axes[0], resamples=100)
 
 
 def _slug(text: str) -> str:
@@ -182,7 +192,12 @@ def page(study, df, axes, info) -> str:
              "<a href='study.json'>study.json</a>.</p>"]
     roc = roc_table(df[df["status"] == "ok"], axes[0]) if axes else None
     if roc is not None:
-        parts.append("<h2>Detection</h2>" + roc.to_html(index=False, float_format="%.4g"))
+        parts.append("<h2>Detection</h2>")
+        best = info.get("best_detector")
+        parts.append(f"<p>Best without a false alarm in any run: {esc(json.dumps(best))}</p>"
+                     if best else "<p>No threshold detects in every run without a false "
+                     "alarm in any.</p>")
+        parts.append(roc.to_html(index=False, float_format="%.4g"))
     parts.extend(f"<img src='{esc(i)}'>" for i in info["plots"])
     if len(failed):
         parts.append("<h2>Failed points</h2>" + failed[["point", *axes, "message"]]

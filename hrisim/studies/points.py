@@ -60,7 +60,7 @@ _LOADED: OrderedDict = OrderedDict()  # a few diagrams per process, by their par
 _KEEP = 4
 
 
-def _diagram(task: Task):
+def diagram_of(task: Task):
     """The loaded diagram for the task's parameter values (seeds excluded: they only change
     the noise tables, drawn at run time), from this process's small cache."""
     from ..core.diagram import load
@@ -96,27 +96,38 @@ def _clean(value):
 
 def run_point(task: Task) -> dict:
     """Run one point; return (and write) its row: index, parameters, seeds, metrics, status."""
+    start = time.perf_counter()
+    seeds, specs = {}, []
+    try:
+        d = diagram_of(task)
+        seeds = reseed(d, task.root_seed, task.point.replicate)
+        specs = [MetricSpec.parse(m) for m in task.metrics]
+        outcome = d.simulate(t_end=task.t_end, method=task.method, log=signals_for(d, specs),
+                             progress=False)
+    except Exception as exc:  # a failed point is recorded and the study goes on
+        d, outcome = None, exc
+    return record(task, d, specs, seeds, outcome, time.perf_counter() - start)
+
+
+def record(task: Task, d, specs, seeds: dict, outcome, wall_time: float) -> dict:
+    """Write and return the row of ``task`` from its run's Result, or the exception that
+    stopped it (then with status failed, the message and where it was raised)."""
     point = task.point
     row = {"point": point.index, **{k: _cell(v) for k, v in point.values.items()},
-           "replicate": point.replicate}
-    start = time.perf_counter()
+           "replicate": point.replicate, **{f"seed.{k}": v for k, v in seeds.items()}}
     try:
-        d = _diagram(task)
-        row.update({f"seed.{k}": v for k, v in reseed(d, task.root_seed,
-                                                      point.replicate).items()})
-        specs = [MetricSpec.parse(m) for m in task.metrics]
-        res = d.simulate(t_end=task.t_end, method=task.method, log=signals_for(d, specs),
-                         progress=False)
-        row.update({k: _clean(v) for k, v in evaluate(d, res, specs).items()})
-        row.update(status="ok", message="", method=res.method)
+        if isinstance(outcome, Exception):
+            raise outcome
+        row.update({k: _clean(v) for k, v in evaluate(d, outcome, specs).items()})
+        row.update(status="ok", message="", method=outcome.method)
         if task.keep_signals:
             np.savez_compressed(Path(task.out_dir) / "signals" / f"{point.index:06d}.npz",
-                                time=res.time, **res.signals)
-    except Exception as exc:  # a failed point is recorded and the study goes on
+                                time=outcome.time, **outcome.signals)
+    except Exception as exc:
         last = traceback.extract_tb(exc.__traceback__)[-1]
         row.update(status="failed", message=f"{type(exc).__name__}: {exc}"[:2000],
                    where=f"{Path(last.filename).name}:{last.lineno}")
-    row["wall_time_s"] = time.perf_counter() - start
+    row["wall_time_s"] = wall_time
     write_atomically(point_file(task.out_dir, point.index), json.dumps(row))
     return row
 

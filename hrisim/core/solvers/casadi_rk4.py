@@ -48,6 +48,13 @@ class CasadiRK4Solver(Solver):
                 start += out.shape[1]
                 bar.update(out.shape[1])
         states = np.column_stack(parts) if parts else np.zeros((xz.size, 0))
+        return self.finish(x0, z0, e0, states)
+
+    def finish(self, x0, z0, e0, states: np.ndarray) -> Trace:
+        """The trace of a run from its initial (x0, z0, e0) and ``states``, the stacked
+        [x; z] after each tick done (a batch of runs computes these for many points)."""
+        ctx, grid = self.ctx, self.ctx.grid
+        ticks = np.arange(grid.end_tick, dtype=np.int64)
         nx = ctx.sys.x.size
         done = states.shape[1]
         all_x = np.column_stack([x0, states[:nx, :]])

@@ -1,0 +1,135 @@
+"""Many runs of one diagram as one batch: the compiled casadi-rk4 tick mapped over points.
+
+Points with the same parameter values and different noise (the replicates of a Monte Carlo
+study) share the compiled system, the tick grid and the step. The batch stacks their
+states, parameter vectors and noise tables, and advances all of them with one CasADi call
+per chunk of ticks: ``tick.mapaccum(m).map(B)``, the same tick function a single run
+accumulates, so each point's trace equals its own run's (the arithmetic is the same). Runs
+that the compiled RK4 does not cover (another method, timed events inside a tick, blocks
+evaluated in Python) run point by point.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Iterator
+
+import numpy as np
+
+from ..core.results import Result
+from ..core.solvers.casadi_rk4 import CHUNK, CasadiRK4Solver
+from ..core.solvers.steps import steps_per_tick
+from .measures import MetricSpec, signals_for
+from .points import Task, diagram_of, record, reseed, run_point
+
+BATCH = 64  # points per batch: memory grows with it (states of every tick of every point)
+
+
+def batchable(run) -> bool:
+    """Whether ``run`` (a prepared :class:`~hrisim.core.simulate.Run`) can join a batch."""
+    return (run.method == "casadi-rk4" and not run.ctx.events and not run.sys.opaque and
+            not run.ctx.grid.split_events and run.sys.x.size > 0)
+
+
+def run_batch(runs: list) -> list:
+    """The trace of each run (or the exception that stopped it), all advanced together.
+
+    Every run must be :func:`batchable`, of one system, grid and step (one diagram and its
+    parameter values; the noise tables and ``p`` may differ).
+    """
+    solvers = [CasadiRK4Solver(r.ctx, "casadi-rk4") for r in runs]
+    ctx, grid = runs[0].ctx, runs[0].ctx.grid
+    n_sub = steps_per_tick(ctx)
+    tick = solvers[0]._tick_function(n_sub, float(grid.clock.base) / n_sub)
+    n, size = grid.end_tick, len(runs)
+    ticks = np.arange(n, dtype=np.int64)
+    starts = [r.ctx.initial() for r in runs]
+    noise = [r.ctx.grid.table_sequence(ticks, e0) for r, (_, _, e0) in zip(runs, starts)]
+    mask = grid.mask_sequence(ticks + 1)
+    times = grid.clock.time(ticks)[None, :]
+    p = np.column_stack([r.ctx.p for r in runs])
+    xz = np.column_stack([np.concatenate([x0, z0]) for x0, z0, _ in starts])
+    mapped = ctx.sys.cached(("batch runners", n_sub), dict)
+    parts, start = [], 0
+    while start < n:
+        m = min(CHUNK, n - start)
+        if (m, size) not in mapped:
+            mapped[(m, size)] = tick.mapaccum(f"run{m}", m).map(size)
+        block = slice(start, start + m)
+        out = mapped[(m, size)](xz, np.tile(times[:, block], size), p,
+                                np.hstack([e[:, block] for e in noise]),
+                                np.tile(mask[:, block], size)).full()
+        out = out.reshape(xz.shape[0], size, m)  # point b holds columns b m .. (b + 1) m - 1
+        parts.append(out)
+        xz = out[:, :, -1]
+        start += m
+    states = np.concatenate(parts, axis=2)
+    traces = []
+    for b, (solver, (x0, z0, e0)) in enumerate(zip(solvers, starts)):
+        bad = np.nonzero(~np.all(np.isfinite(states[:, b, :]), axis=0))[0]
+        # a single run stops after the chunk in which its state stopped being finite
+        done = n if not bad.size else min(n, (bad[0] // CHUNK + 1) * CHUNK)
+        try:
+            traces.append(solver.finish(x0, z0, e0, states[:, b, :done]))
+        except Exception as exc:
+            traces.append(exc)
+    return traces
+
+
+def _key(task: Task) -> tuple:
+    return (task.diagram, task.variant, task.overrides, repr(sorted(task.point.values.items())),
+            task.t_end, task.method, task.metrics)
+
+
+def task_groups(tasks: Iterable[Task], size: int) -> Iterator[list[Task]]:
+    """Consecutive tasks with the same diagram and parameter values, at most ``size``."""
+    group: list[Task] = []
+    for task in tasks:
+        if group and (len(group) == size or _key(group[0]) != _key(task)):
+            yield group
+            group = []
+        group.append(task)
+    if group:
+        yield group
+
+
+class Batched:
+    """The replicates of each parameter point as batches of ``size`` in this process."""
+
+    name = "batch"
+    workers = 1
+
+    def __init__(self, size: int = BATCH):
+        self.size = size
+
+    def run(self, tasks: Iterable[Task]) -> Iterator[dict]:
+        for group in task_groups(tasks, self.size):
+            yield from run_group(group)
+
+
+def run_group(group: list[Task]) -> list[dict]:
+    """The rows of ``group`` (tasks of one diagram and parameter values): one batch when the
+    runs allow it, else point by point."""
+    start = time.perf_counter()
+    try:
+        d = diagram_of(group[0])
+        specs = [MetricSpec.parse(m) for m in group[0].metrics]
+        log = signals_for(d, specs)
+        prepared = []
+        for task in group:  # drawing the noise tables of each point (prepare) reseeds
+            seeds = reseed(d, task.root_seed, task.point.replicate)
+            prepared.append((seeds, d.prepare(task.t_end, task.method, log=log,
+                                              progress=False)))
+    except Exception:  # the point-by-point run records what is wrong with each point
+        return [run_point(task) for task in group]
+    runs = [run for _, (run, _, _) in prepared]
+    if len(group) == 1 or not all(map(batchable, runs)):
+        return [run_point(task) for task in group]
+    d.system.blocks, d.system.disabled = d.blocks, d.disabled
+    traces = run_batch(runs)
+    wall = (time.perf_counter() - start) / len(group)
+    rows = []
+    for task, (seeds, (_, names, s)), trace in zip(group, prepared, traces):
+        outcome = trace if isinstance(trace, Exception) else Result(d, trace, names, s)
+        rows.append(record(task, d, specs, seeds, outcome, wall))
+    return rows

@@ -1,0 +1,57 @@
+"""What a detection study answers: the fastest detector without false alarms, with its spread.
+
+For every value of the axis (e.g. K_I) and every threshold of the study's ``detection``
+metric, over the replicates (noise seeds):
+
+- admissible: every run detects the event and no run raises a false alarm before it;
+- the best pair is the admissible one with the smallest median delay;
+- its uncertainty: the same choice on bootstrap resamples of the replicates (how often each
+  axis value wins), the median delay's 95 % bootstrap interval, and, since no false alarm
+  was seen in n runs, the 95 % upper bound 1 - 0.05^(1/n) (about 3/n) on the probability of
+  a false alarm in one run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .output import roc_table
+
+
+def _best(roc):
+    admissible = roc[(roc["detection_probability"] == 1) & (roc["false_alarm_probability"] == 0)]
+    if admissible.empty:
+        return None
+    return admissible.sort_values(["delay_median_s", "delay_p95_s"]).iloc[0]
+
+
+def best_detector(ok, axis: str, resamples: int = 200, seed: int = 0) -> dict | None:
+    """The best (axis value, threshold) of a detection study, or ``None`` when no pair is
+    admissible (or the study has no detection metric)."""
+    roc = roc_table(ok, axis)
+    best = None if roc is None else _best(roc)
+    if best is None:
+        return None
+    rng = np.random.default_rng(seed)
+    replicates = ok["replicate"].unique()
+    wins: dict = {}
+    medians = []
+    column = f"detection_delay@{best['threshold']:g}"
+    chosen = ok[(ok[axis] == best[axis])].set_index("replicate")[column]
+    for _ in range(resamples):
+        sample = rng.choice(replicates, size=len(replicates))
+        resampled = ok.set_index("replicate").loc[sample].reset_index()
+        pick = _best(roc_table(resampled, axis))
+        key = None if pick is None else float(pick[axis])
+        wins[key] = wins.get(key, 0) + 1
+        medians.append(float(np.median(chosen.loc[sample])))
+    n = int(best["runs"])
+    return {axis: float(best[axis]), "threshold": float(best["threshold"]),
+            "delay_median_s": float(best["delay_median_s"]),
+            "delay_p95_s": float(best["delay_p95_s"]),
+            "delay_median_95ci_s": [float(np.percentile(medians, 2.5)),
+                                    float(np.percentile(medians, 97.5))],
+            "false_alarms_seen": 0, "runs": n,
+            "false_alarm_probability_95_upper": float(1 - 0.05 ** (1 / n)),
+            "bootstrap_wins": {str(k): v / resamples for k, v in sorted(
+                wins.items(), key=lambda kv: -kv[1])}}
