@@ -140,6 +140,18 @@ def draw(study, df, out: Path) -> list[str]:
         ax.grid(alpha=0.3)
         ax.set_title("ROC over thresholds")
         save(fig, "roc.png")
+        fig, ax = plt.subplots(figsize=(5, 4.2))
+        for value, part in roc.groupby(axes[0]):
+            part = part.sort_values("threshold")
+            ax.plot(part["false_alarm_probability"], part["delay_median_s"], "o-",
+                    label=f"{axes[0]} = {value:g}")
+        ax.set_xlabel("P(false alarm in a run)")
+        ax.set_ylabel("median detection delay (s)")
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        ax.set_title("Delay against false alarms, one point per threshold")
+        save(fig, "delay_vs_false_alarms.png")
     return images
 
 
