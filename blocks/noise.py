@@ -23,7 +23,8 @@ class NoiseSource(TableSource):
     params = {
         "std": Param(doc="standard deviation per channel"),
         "mean": Param(0.0, "mean per channel"),
-        "seed": Param(0, "seed of the random generator (recorded in the manifest)", kind="count"),
+        "seed": Param(0, "seed of the random generator (recorded in the manifest)", kind="count",
+                      maximum=2**63 - 1),
         **SAMPLING_PARAMS,
     }
 
