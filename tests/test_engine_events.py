@@ -166,3 +166,109 @@ def test_two_events_on_vector_elements(write, method):
     assert res.events[1][1] == pytest.approx(0.9, abs=1e-6)
     assert res.time[-1] == pytest.approx(0.9, abs=1e-6)
     np.testing.assert_allclose(res["pos.out"][-1], [1 - G * t1 * (0.9 - t1), 0.9], atol=1e-6)
+
+
+# -- runtime faults end in bounded time with the time and the block named ---------------------
+METHODS = ["scipy", "rk4", "euler", "casadi-rk4", "cvodes"]
+
+
+class _Hung(Exception):
+    pass
+
+
+@pytest.fixture
+def bounded():
+    """Fail a test (instead of hanging it) if the run takes more than a minute."""
+    import signal
+
+    def hung(signum, frame):
+        raise _Hung("the run did not end within 60 s")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(60)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+def _run_with(path, method, changes, check_first=True, **settings):
+    """Run ``path`` with parameter slices changed in the p vector handed to the run."""
+    from hrisim.core.settings import SolverSettings
+    from hrisim.core.simulate import Run
+
+    d = load(path)
+    p = d.system.p0()
+    for (block, key), value in changes.items():
+        p[d.system.p.slots[(block, key)].slice] = value
+    s = SolverSettings(**{**vars(d.settings), "method": method, **settings})
+    run = Run(d.system, s, p, progress=False)
+    if check_first:
+        return run.run()
+    return run.solver(run.ctx, run.method).run()  # the solver alone, without the pre-check
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_nan_parameter_is_refused_at_the_start_naming_the_block(method):
+    with pytest.raises(SimulationError) as info:
+        _run_with(diagram("blowup.yaml"), method, {("g", "k"): np.nan})
+    message = str(info.value)
+    assert "at t = 0 s" in message and "parameter k" in message and "Gain 'g'" in message
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+@pytest.mark.parametrize("method", METHODS)
+def test_every_solver_ends_on_a_non_finite_derivative(bounded, method, value):
+    """A NaN/inf derivative from t = 0 (scipy's step size turns NaN and it used to loop for
+    ever; cvodes falls back to scipy to name the block)."""
+    with pytest.raises(SimulationError) as info:
+        _run_with(diagram("blowup.yaml"), method, {("g", "k"): value}, check_first=False)
+    message = str(info.value)
+    assert failure_time(message) <= 2e-3 and ("'g'" in message or "'x'" in message), message
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_collapsing_steps_end_the_scipy_run_naming_the_diverging_block(bounded):
+    """Kp = 1e12 with Kd = -1e6 on the arm: RK45's steps shrink to ~1e-12 s while the state
+    oscillates at 1e11; the pace projects far past the bound, so the run ends."""
+    path = diagram("blowup.yaml").parents[2] / "diagrams" / "joint_pd.yaml"
+    d = load(path, "tuned", set={"pd.Kp": 1e12, "pd.Kd": -1e6})
+    with pytest.raises(SimulationError) as info:
+        d.simulate(method="scipy")
+    message = str(info.value)
+    assert "PlanarArm 'robot' diverges" in message and "steps collapsed" in message, message
+    assert failure_time(message) < 1e-3
+
+
+def test_a_log_grid_that_cannot_fit_in_memory_is_refused_before_it_starts(bounded):
+    with pytest.raises(DiagramError) as info:
+        load(diagram("blowup.yaml")).simulate(t_end=1e9, method="cvodes")
+    message = str(info.value)
+    assert "solver.t_end" in message and "GiB" in message and "1e+11 log samples" in message
+
+
+@pytest.mark.parametrize("key", ["step", "t_end", "log_step", "rtol"])
+def test_non_finite_settings_are_refused(key):
+    from hrisim.core.settings import SolverSettings
+
+    d = load(diagram("falling.yaml"))
+    with pytest.raises(DiagramError, match=f"solver.{key}"):
+        d.simulate(settings=SolverSettings(**{**vars(d.settings), key: np.nan}))
+
+
+@pytest.mark.parametrize("method", ["scipy", "rk4"])
+def test_an_event_that_never_fires_is_warned_about(write, method):
+    path = write("never.yaml", """
+        blocks:
+          one: {type: Constant, value: 1.0}
+          x: {type: Integrator, x0: 0.0}
+        connections:
+          - one.y -> x.in
+        events:
+          - {name: far, signal: x.out, rising: 100.0, action: stop}
+        solver: {t_end: 1.0, log_step: 10 ms}
+        """)
+    with pytest.warns(UserWarning, match="event 'far' never fired .* t = 1 s"):
+        res = load(path).simulate(method=method)
+    assert res.time[-1] == 1.0 and res.events == []
+    assert res.manifest()["warnings"] == ["event 'far' never fired (the run ended at t = 1 s)"]

@@ -23,6 +23,7 @@ class Result:
         self.time = trace.time
         self.events = trace.events
         self.method = trace.method
+        self.warnings = list(trace.warnings)
         self.settings = settings
         self.signals: dict[str, np.ndarray] = {}
         for name in names:
@@ -58,7 +59,7 @@ class Result:
     def manifest(self, status: str = "ok", error: str | None = None) -> dict:
         d = self.diagram
         return manifest(d, self.settings, status, error, self.wall_time, self.method,
-                        self.events)
+                        self.events, self.warnings)
 
     def write(self, out_dir: str | Path, plots: bool = True) -> Path:
         """Write signals.npz, signals.csv, manifest.json and the diagram's plots into
@@ -97,7 +98,8 @@ def _git_revision(path: Path) -> str | None:
         return None
 
 
-def manifest(diagram, settings, status, error, wall_time, method=None, events=()) -> dict:
+def manifest(diagram, settings, status, error, wall_time, method=None, events=(),
+             warnings=()) -> dict:
     """What a run was: the diagram and its hash, variant, parameters, seeds, solver, versions."""
     path = Path(diagram.path)
     return {
@@ -112,6 +114,7 @@ def manifest(diagram, settings, status, error, wall_time, method=None, events=()
         "seeds": diagram.seeds(),
         "solver": {**vars(settings), "method_used": method},
         "events": [list(e) for e in events],
+        "warnings": list(warnings),
         "versions": _versions(),
         "git_revision": _git_revision(path.resolve().parent),
         "wall_time_s": wall_time,

@@ -8,9 +8,12 @@ exactly at every instant and timed event.
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
 
-from .errors import DiagramError, Problem
+from .errors import DiagramError, Problem, SimulationError
 from .settings import SolverSettings
 from .solvers import SOLVERS
 from .solvers.context import RunContext
@@ -34,6 +37,17 @@ def choose_method(system: System, settings: SolverSettings, events: list[Event])
     return "casadi-rk4"
 
 
+def refuse_bad_settings(settings: SolverSettings) -> None:
+    """Times and tolerances must be finite positive numbers (NaN passes a ``> 0`` check
+    nowhere, so say it here)."""
+    bad = [Problem("<solver>", None, f"solver.{key}", f"{key} is {value}",
+                   "give a finite positive number")
+           for key in ("t_end", "step", "log_step", "rtol", "atol")
+           if not (math.isfinite(value := getattr(settings, key)) and value > 0)]
+    if bad:
+        raise DiagramError(bad)
+
+
 class Run:
     """One run of a :class:`System` from its initial state with parameters ``p``."""
 
@@ -41,6 +55,7 @@ class Run:
                  events: list[Event] | None = None, progress: bool | None = None,
                  log_keys: list[tuple[str, str]] | None = None):
         self.sys = system
+        refuse_bad_settings(settings)
         self.method = choose_method(system, settings, events or [])
         # Nothing to integrate: step through the instants.
         self.solver = SOLVERS[self.method] if system.x.size else FixedStepSolver
@@ -53,10 +68,31 @@ class Run:
             sys_.blocks[name].start(0.0)
         try:
             self._refuse_unsupported()
-            return self.solver(self.ctx, self.method).run()
+            self._refuse_non_finite()
+            trace = self.solver(self.ctx, self.method).run()
         finally:
             for name in sys_.opaque:
                 sys_.blocks[name].stop()
+        end = trace.time[-1] if trace.time.size else 0.0
+        for event in self.ctx.events:  # still pending
+            trace.warnings.append(f"event '{event.name}' never fired (the run ended at "
+                                  f"t = {end:g} s)")
+        for text in trace.warnings:
+            warnings.warn(text, stacklevel=3)
+        return trace
+
+    def _refuse_non_finite(self) -> None:
+        """A NaN or infinite parameter or initial state ends the run before it starts."""
+        sys_, p = self.sys, self.ctx.p
+        values = [(name, f"parameter {key}", p[slot.slice])
+                  for (name, key), slot in sys_.p.slots.items()]
+        values += [(name, "initial state x0", sys_.blocks[name].d.x0) for name in sys_.x.slots]
+        values += [(name, "initial state z0", sys_.blocks[name].d.z0) for name in sys_.z.slots]
+        for name, what, value in values:
+            if not np.all(np.isfinite(value)):
+                raise SimulationError(f"at t = 0 s the {what} of "
+                                      f"{sys_.blocks[name].type_name} '{name}' is "
+                                      f"{np.asarray(value).tolist()}: give finite numbers")
 
     def _refuse_unsupported(self) -> None:
         """A compiled method cannot locate state events or evaluate blocks in Python."""

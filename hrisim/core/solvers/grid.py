@@ -6,9 +6,12 @@ integration runs between consecutive ``boundaries`` (sample instants and timed e
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..clock import Clock
+from ..errors import DiagramError, Problem
 from ..settings import SolverSettings
 from ..system import System
 
@@ -37,6 +40,7 @@ class TickGrid:
             self.clock = Clock(times + events)
             self.split_events = []
         self.end_tick = self.clock.ticks(s.t_end)
+        refuse_too_large(system, s, self.clock, self.end_tick, sampled, fixed_step)
         self.log_ticks = self.clock.hits(s.log_step, 0.0, self.end_tick)
         if not self.log_ticks.size or self.log_ticks[-1] != self.end_tick:
             self.log_ticks = np.append(self.log_ticks, self.end_tick)  # the final instant
@@ -78,3 +82,43 @@ class TickGrid:
             if name in self.hit_ticks:
                 mask[slot.slice, :] = np.isin(ticks, self.hit_ticks[name])
         return mask
+
+
+def available_memory() -> int:
+    """Bytes of memory this process can still get (MemAvailable, within RLIMIT_AS)."""
+    import resource
+
+    try:
+        with open("/proc/meminfo") as info:
+            fields = dict(line.split(":", 1) for line in info)
+        free = int(fields["MemAvailable"].split()[0]) * 1024
+    except (OSError, KeyError, ValueError):
+        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    return free if limit == resource.RLIM_INFINITY else min(free, limit)
+
+
+def refuse_too_large(system: System, settings: SolverSettings, clock: Clock, end_tick: int,
+                     sampled: dict, fixed_step: bool) -> None:
+    """Refuse a run whose grid and log would not fit in memory, before allocating them.
+
+    Estimate: every log sample keeps t, x, z, e, p and the outputs (twice while the trace is
+    assembled); every sample instant costs about 100 bytes of schedule; a fixed-step run keeps
+    a few vectors per tick.
+    """
+    n_log = end_tick // max(clock.ticks(settings.log_step), 1) + 2
+    width = 1 + system.x.size + system.z.size + system.e.size + system.p.size + system.y.size
+    n_hits = sum(max(end_tick - clock.ticks(sm.offset), 0) // clock.ticks(sm.period) + 1
+                 for sm in sampled.values())
+    per_tick = 8 * (4 + 2 * (system.x.size + system.z.size + system.e.size)) if fixed_step \
+        else 0
+    need = 16 * width * n_log + 100 * n_hits + per_tick * end_tick
+    have = available_memory()
+    if need > have // 2:
+        gib = 2.0**30
+        raise DiagramError([Problem(
+            "<solver>", None, "solver.t_end",
+            f"the run would need about {need / gib:.3g} GiB of memory ({n_log:.3g} log "
+            f"samples of {width} values, {end_tick:.3g} ticks of {float(clock.base):g} s, "
+            f"{n_hits:.3g} sample instants), more than half of the {have / gib:.3g} GiB "
+            "available", "shorten t_end, or log less often (a larger log_step)")])

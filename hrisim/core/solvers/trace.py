@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -19,6 +19,7 @@ class Trace:
     events: list[tuple[str, float]]
     method: str
     columns: dict  # (block, port) -> columns of y
+    warnings: list[str] = field(default_factory=list)  # what the run found doubtful
 
 
 def samples(times, states, z, e, p) -> tuple:
