@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from pathlib import Path
@@ -60,8 +61,12 @@ def main():
 @click.option("--no-plots", is_flag=True, help="do not draw the diagram's plots")
 @click.option("--log", "log_all", type=click.Choice(["all"]), help="log every output port")
 def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all):
-    """Simulate DIAGRAM and write signals.npz, signals.csv, manifest.json and plots."""
-    from .core.results import atomic_directory, manifest
+    """Simulate DIAGRAM and write signals.npz, signals.csv, manifest.json and plots.
+
+    The result appears in OUT only when complete; a failed run leaves an earlier complete
+    result in place and writes its manifest beside it.
+    """
+    from .core.outputs import OutputBusy, OutputLock
 
     for option, value in (("--t-end", t_end), ("--step", step)):
         try:
@@ -72,6 +77,29 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
                   EXIT_INVALID)
     d = _load(diagram, variant, sets)
     out = Path(out_dir or Path("out") / (Path(diagram).stem + (f"-{variant}" if variant else "")))
+    signal.signal(signal.SIGTERM, _terminate)  # unwinds: partial directories are removed
+    lock = OutputLock(out)
+    try:
+        lock.__enter__()
+    except OutputBusy as exc:
+        _fail(exc, EXIT_FAILED)
+    except OSError as exc:
+        _fail(Exception(f"--out {out}: cannot write there ({exc.strerror or exc})"),
+              EXIT_FAILED)
+    try:
+        _run_into(d, diagram, variant, out, t_end, method, step, log_all, no_plots)
+    finally:
+        lock.__exit__()
+
+
+def _terminate(signum, frame):
+    sys.exit(128 + signum)
+
+
+def _run_into(d, diagram, variant, out, t_end, method, step, log_all, no_plots) -> None:
+    from .core.outputs import failure_directory
+    from .core.results import atomic_directory, manifest
+
     start = time.perf_counter()
     try:
         result = d.simulate(t_end=t_end, method=method, step=step, log=log_all)
@@ -80,13 +108,24 @@ def run(diagram, variant, sets, t_end, method, step, out_dir, no_plots, log_all)
     except (SimulationError, ValueError) as exc:
         import json
 
-        with atomic_directory(out) as tmp:
-            (tmp / "manifest.json").write_text(json.dumps(
-                manifest(d, d.settings, "failed", str(exc), time.perf_counter() - start),
-                indent=2))
-        _fail(exc, EXIT_FAILED)
+        target = failure_directory(out)
+        try:
+            with atomic_directory(target) as tmp:
+                (tmp / "manifest.json").write_text(json.dumps(
+                    manifest(d, d.settings, "failed", str(exc), time.perf_counter() - start),
+                    indent=2))
+            where = f"the failed run's manifest is in {target}" + (
+                f"; the complete result in {out} is kept" if target != out else "")
+        except OSError as write_error:
+            where = f"its manifest could not be written either ({write_error.strerror})"
+        _fail(Exception(f"{exc}\n({where})"), EXIT_FAILED)
     result.wall_time = time.perf_counter() - start
-    result.write(out, plots=not no_plots)
+    try:
+        result.write(out, plots=not no_plots)
+    except OSError as exc:
+        _fail(Exception(f"could not write the result to {out}: "
+                        f"{exc.strerror or exc}; nothing was written there (an earlier "
+                        "result is kept)"), EXIT_FAILED)
     click.echo(f"{diagram}{' --variant ' + variant if variant else ''}: "
                f"{len(result.time)} samples to t = {result.time[-1]:g} s with "
                f"{result.method} in {result.wall_time:.2f} s -> {out}")

@@ -232,3 +232,137 @@ def test_result_at_and_python_write(tmp_path):
     with np.load(out / "signals.npz") as z:
         np.testing.assert_array_equal(z["sub.int.out"], res["sub.int.out"])
         np.testing.assert_array_equal(z["time"], res.time)
+
+
+# -- no result is lost: failed, interrupted, concurrent and disk-full runs -----------------------
+def test_a_failed_run_keeps_the_complete_result_and_writes_beside_it(tmp_path):
+    out = tmp_path / "res"
+    assert hrisim_cli("run", diagram("lag_outer.yaml"), "--out", out).exit_code == 0
+    before = (out / "signals.npz").read_bytes()
+    result = hrisim_cli("run", diagram("blowup.yaml"), "--out", out, "--method", "rk4")
+    assert result.exit_code == 1 and "Traceback" not in result.stderr
+    assert (out / "signals.npz").read_bytes() == before
+    assert json.loads((out / "manifest.json").read_text())["status"] == "ok"
+    failed = [p for p in tmp_path.iterdir() if p.name.startswith("res-failed-")]
+    assert len(failed) == 1 and str(failed[0]) in result.stderr
+    assert sorted(p.name for p in failed[0].iterdir()) == ["manifest.json"]
+    assert json.loads((failed[0] / "manifest.json").read_text())["status"] == "failed"
+    # a second failure adds another sibling and still keeps the result
+    assert hrisim_cli("run", diagram("blowup.yaml"), "--out", out).exit_code == 1
+    assert (out / "signals.npz").read_bytes() == before
+    assert len([p for p in tmp_path.iterdir() if p.name.startswith("res-failed-")]) == 2
+
+
+def _paused_run(tmp_path, out, tag):
+    """``hrisim run`` into ``out`` in a subprocess, paused half-way through writing it."""
+    ready, go = tmp_path / f"{tag}.ready", tmp_path / f"{tag}.go"
+    process = subprocess.Popen(
+        [sys.executable, str(diagram("lag_outer.yaml").parents[1] / "pause_writing.py"),
+         str(ready), str(go), "run", str(diagram("lag_outer.yaml")), "--out", str(out)],
+        env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not ready.exists():
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)
+    return process, go
+
+
+def _looks_complete(path) -> bool:
+    return any((path / name).exists() for name in ("manifest.json", "signals.csv"))
+
+
+def test_sigkill_mid_write_leaves_nothing_complete_and_the_next_run_cleans_up(tmp_path):
+    parent = tmp_path / "results"
+    killed, _ = _paused_run(tmp_path, parent / "a", "killed")
+    live, go_live = _paused_run(tmp_path, parent / "b", "live")
+    try:
+        killed.send_signal(signal.SIGKILL)
+        killed.communicate(timeout=30)
+        assert killed.returncode == -signal.SIGKILL
+        assert not (parent / "a").exists()
+        stale = [p for p in parent.iterdir() if p.name.startswith(".a.partial-")]
+        assert len(stale) == 1 and (stale[0] / "signals.npz").exists()  # killed mid-write
+        assert not _looks_complete(stale[0])
+        # the next run into the same folder removes the dead run's partial directory, but
+        # not the one a live run is still writing
+        assert hrisim_cli("run", diagram("lag_outer.yaml"), "--out", parent / "c").exit_code == 0
+        names = sorted(p.name for p in parent.iterdir())
+        assert not any(n.startswith(".a.") for n in names), names
+        assert any(n.startswith(".b.partial-") for n in names), names
+    finally:
+        go_live.touch()
+        live.communicate(timeout=60)
+    assert live.returncode == 0
+    assert sorted(p.name for p in parent.iterdir()) == ["b", "c"]
+
+
+def test_sigterm_mid_write_removes_the_partial_directory(tmp_path):
+    out = tmp_path / "res"
+    assert hrisim_cli("run", diagram("lag_outer.yaml"), "--out", out).exit_code == 0
+    before = (out / "signals.npz").read_bytes()
+    process, _ = _paused_run(tmp_path, out, "term")
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 128 + signal.SIGTERM and "Traceback" not in stderr
+    assert (out / "signals.npz").read_bytes() == before  # the earlier result, untouched
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_a_second_run_on_the_same_out_is_refused_clearly(tmp_path):
+    out = tmp_path / "res"
+    first, go = _paused_run(tmp_path, out, "first")
+    try:
+        second = hrisim_cli("run", diagram("lag_outer.yaml"), "--out", out)
+        assert second.exit_code == 1 and "Traceback" not in second.stderr
+        assert f"pid {first.pid}" in second.stderr and "another hrisim run" in second.stderr
+    finally:
+        go.touch()
+        first.communicate(timeout=60)
+    assert first.returncode == 0
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.suffix) == ["res"]
+    assert json.loads((out / "manifest.json").read_text())["status"] == "ok"
+
+
+def test_two_runs_started_together_on_one_out_never_give_a_traceback(tmp_path):
+    out = tmp_path / "res"
+    runs = [subprocess.Popen([sys.executable, "-m", "hrisim.cli", "run",
+                              str(diagram("lag_outer.yaml")), "--out", str(out), "--set",
+                              f"sub.int.x0={x0}"], env=cli_env(), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True) for x0 in (0.0, 1.0)]
+    outcomes = [(r.wait(timeout=120), r.communicate()[1]) for r in runs]
+    for code, stderr in outcomes:
+        assert "Traceback" not in stderr, stderr
+        assert code == 0 or (code == 1 and "another hrisim run" in stderr), stderr
+    assert 0 in [code for code, _ in outcomes]
+    assert json.loads((out / "manifest.json").read_text())["status"] == "ok"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 256 kB tmpfs where it can be mounted, else None (the caller limits file sizes)."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mount)],
+                          capture_output=True)
+    yield mount if made.returncode == 0 else None
+    if made.returncode == 0:
+        subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_out_of_disk_is_a_clean_error_with_nothing_left_behind(tmp_path, small_disk):
+    parent = small_disk or tmp_path / "limited"
+    limit = None
+    if small_disk is None:  # no tmpfs: a file-size limit makes writing fail the same way
+        import resource
+
+        def limit():
+            resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, resource.RLIM_INFINITY))
+    result = subprocess.run(
+        [sys.executable, "-m", "hrisim.cli", "run", str(diagram("long.yaml")), "--t-end",
+         "20", "--out", str(parent / "res"), "--no-plots"], env=cli_env(),
+        capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    assert result.returncode == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    assert "could not write the result" in result.stderr
+    assert list(parent.iterdir()) == [] if parent.exists() else True
