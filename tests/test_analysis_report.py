@@ -81,7 +81,13 @@ def test_analyze_writes_report_figures_and_numbers(zeta3):
     assert "<img src='joint_step.png'" in html and "control.damp" in html
     md = (out / "report.md").read_text()
     assert "cannot show an overdamped zeta" in md
-    assert list(data["sections"]) == ["joint"]
+    assert list(data["sections"]) == ["linearization", "joint"]
+    lin = data["linearization"]
+    assert lin["dt"] == 0 and lin["operating_point"]["how"] == "initial"
+    assert set(lin["poles"][0]) == {"re", "im", "omega", "zeta"}
+    assert list(data["margins"]) == ["robot.tau"]
+    assert set(data["margins"]["robot.tau"]["channels"]["robot/tau[0]"]) >= {
+        "gain_margin_db", "phase_margin_deg", "gain_crossover_rad_s", "phase_crossover_rad_s"}
 
 
 def test_analyze_zeta3_modes_at_three_and_closed_form(zeta3):
@@ -107,8 +113,9 @@ def test_linearised_A_equals_closed_form_and_modes_at_zeta(zeta):
     # the compiled system is shared between diagrams of one structure; linearise reads the
     # tunable values through it, so bind this diagram's blocks first
     d.system.blocks, d.system.disabled = d.blocks, d.disabled
-    ss, op = linearize(d, ["robot.tau_ext"], ["robot.q"])
-    assert op.is_equilibrium
+    lin = linearize(d, ["robot.tau_ext"], ["robot.q"])
+    ss, op = lin.ss, lin.point
+    assert op.is_equilibrium and op.how == "initial" and lin.dt == 0
     M = arm_model(load_robot("planar3")).eval("M", Q_INIT)
     Kd = design(M, 18.0, zeta)
     np.testing.assert_allclose(d.blocks["pd"].Kd, Kd, atol=1e-12)
@@ -123,7 +130,9 @@ def test_analyze_at_another_configuration(tmp_path):
                       "--at", "robot.q0=[-40, -10, 30] deg",
                       "--at", "pd.q_design=[-60, -30, 20] deg",  # keep the design at q_i
                       "--no-simulation", "--out", str(tmp_path)])
-    joint = json.loads((tmp_path / "analysis.json").read_text())["sections"]["joint"]
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    assert data["linearization"]["operating_point"]["how"] == "at"
+    joint = data["sections"]["joint"]
     case = joint["numbers"]["without_friction"]
     np.testing.assert_allclose(case["q_rad"], np.deg2rad([-40, -10, 30]), atol=1e-9)
     assert case["A_minus_closed_form_max"] < 1e-8
@@ -198,3 +207,43 @@ def test_observer_noise_analytic_against_simulation(collision):
     assert 0 < trade["best_K_I"] and best is not None and (ten is None or best <= ten)
     for name in ("observer_bode.png", "observer_tradeoff.png"):
         assert (out / name).stat().st_size > 0
+
+
+# -- analyze: sampled loops and driven references --------------------------------------------
+def test_analyze_sampled_impedance_at_its_fixed_point(tmp_path, capfd):
+    _invoke(analyze, [str(DIAGRAMS / "cartesian_impedance_sampled.yaml"), "--variant", "500",
+                      "--equilibrium", "--no-simulation", "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    lin = data["linearization"]
+    assert lin["dt"] == 0.002 and lin["operating_point"]["how"] == "equilibrium"
+    assert lin["operating_point"]["xdot_norm"] < 1e-8
+    z_abs = np.array([p["z_abs"] for p in lin["poles"]])
+    # inside the unit circle but the self-motion's z = 1 (the open-loop arm had s = +7.3, ...)
+    assert np.sum(np.abs(z_abs - 1) < 1e-9) == 1 and np.all(z_abs[np.abs(z_abs - 1) >= 1e-9] < 1)
+    assert not lin["stable"]
+    numbers = data["sections"]["linearization"]["numbers"]
+    assert numbers["noise_at_mean"] == ["sensor"] and numbers["rates"] == {
+        "zoh": {"period_s": 0.002, "offset_s": 0.0}}
+    margins = data["margins"]["robot.tau"]
+    assert margins["continuous"]["channels"].keys() == margins["channels"].keys()
+    md = (tmp_path / "report.md").read_text()
+    assert "enter at their mean" in md and "taken as wires" in md
+    assert (tmp_path / "loop_bode.png").stat().st_size > 0
+    out, err = capfd.readouterr()
+    assert "NaN" not in out + err and "CasADi" not in out + err
+
+
+def test_analyze_refuses_at_time_with_state_events(tmp_path):
+    braking = Path(__file__).resolve().parent / "diagrams" / "braking.yaml"
+    result = CliRunner().invoke(analyze, [str(braking), "--at-time", "0.5",
+                                          "--no-simulation", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1 and "state events" in result.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_analyze_names_a_loop_port_that_does_not_exist(tmp_path):
+    result = CliRunner().invoke(analyze, [str(DIAGRAMS / "joint_pd.yaml"), "--loop",
+                                          "robot.tauu", "--no-simulation", "--out",
+                                          str(tmp_path / "o")])
+    assert result.exit_code == 2 and "did you mean 'robot.tau'" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "o").exists()

@@ -134,7 +134,7 @@ def test_blow_up_names_the_time_and_the_block_cvodes():
 def test_nan_names_the_first_block_that_went_bad(method):
     """The callback goes NaN at 0.5 s and drives gain -> integrator: the callback is named."""
     with pytest.raises(SimulationError) as info:
-        load(diagram("callback_nan.yaml")).simulate(method=method)
+        load(diagram("callback_nan.yaml"), trust=True).simulate(method=method)
     message = str(info.value)
     assert "cb.y" in message and "PythonFunction 'cb'" in message, message
     assert 0.5 <= failure_time(message) <= 0.5 + 1e-3 + 1e-12, message
@@ -240,11 +240,17 @@ def test_collapsing_steps_end_the_scipy_run_naming_the_diverging_block(bounded):
     assert failure_time(message) < 1e-3
 
 
-def test_a_log_grid_that_cannot_fit_in_memory_is_refused_before_it_starts(bounded):
+def test_a_log_grid_that_cannot_fit_in_memory_is_refused_before_it_starts(bounded,
+                                                                          monkeypatch):
+    """1e8 log samples (under the settings' limit on samples) on a machine with 1 GiB free."""
+    import hrisim.core.solvers.grid as grid
+
+    monkeypatch.setattr(grid, "available_memory", lambda: 2**30)
     with pytest.raises(DiagramError) as info:
-        load(diagram("blowup.yaml")).simulate(t_end=1e9, method="cvodes")
+        load(diagram("blowup.yaml")).simulate(t_end=1e6, method="cvodes")
     message = str(info.value)
-    assert "solver.t_end" in message and "GiB" in message and "1e+11 log samples" in message
+    assert "solver.t_end" in message and "1e+08 log samples" in message, message
+    assert "GiB" in message and "of the 1 GiB available" in message, message
 
 
 @pytest.mark.parametrize("key", ["step", "t_end", "log_step", "rtol"])

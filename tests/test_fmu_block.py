@@ -20,6 +20,7 @@ from hrisim.blocks.robot.params import load_robot
 from hrisim.fmus import cache
 from hrisim.fmus.block import FmuCallError, group_ports
 from hrisim.fmus.cli import fmu as fmu_cli
+from hrisim.fmus.fmi_io import FmuLogWarning
 from hrisim.fmus.plant import plant_fmu_spec
 
 from hrisim.core.block import ParamError
@@ -75,12 +76,13 @@ def fmu_diagram(folder, fmu_path, **robot):
     })
 
 
-def sampled_reference(folder, hold_input=True) -> Path:
-    """joint_pd with the native plant and the Co-Simulation order of exchange at 1 kHz.
+def sampled_reference(folder) -> Path:
+    """joint_pd with the native plant and the exchange of a Co-Simulation plant at 1 kHz.
 
-    q and qdot go through zero-order holds (the FMU's held outputs y(t_k)); with
-    ``hold_input`` the plant's torque goes through one too (the FMU's input, sampled just
-    before each instant), which is the one step of delay of the co-simulated loop.
+    At each point t_k the master reads q(t_k) and qdot(t_k) from the plant FMU; the native
+    controller, evaluated with them, gives tau(t_k), which the FMU holds over its step to
+    t_k+1.  That is the native plant with q and qdot through 1 kHz zero-order holds: the
+    torque computed from the held values is then constant over each step anyway.
     """
     data = yaml.safe_load(JOINT_PD.read_text())
     for block in data["blocks"].values():
@@ -89,20 +91,13 @@ def sampled_reference(folder, hold_input=True) -> Path:
     q0 = load(JOINT_PD, "tuned").blocks["robot"].p["q0"].tolist()
     data["blocks"]["zq"] = {"type": "ZeroOrderHold", "period": "1 ms", "initial": q0}
     data["blocks"]["zqd"] = {"type": "ZeroOrderHold", "period": "1 ms", "initial": 0.0}
-    data["blocks"]["ztau"] = {"type": "ZeroOrderHold", "period": "1 ms"}
     measured = {"robot.q": "zq.out", "robot.qdot": "zqd.out"}
     wires = ["robot.q -> zq.in", "robot.qdot -> zqd.in"]
     for text in data["connections"]:
         src, dst = (s.strip() for s in text.split("->"))
-        src = measured.get(src, src)
-        if hold_input and dst == "robot.tau":
-            wires.append(f"{src} -> ztau.in")
-            src = "ztau.out"
-        wires.append(f"{src} -> {dst}")
+        wires.append(f"{measured.get(src, src)} -> {dst}")
     data["connections"] = wires
-    if not hold_input:
-        del data["blocks"]["ztau"]
-    return write_diagram(folder, f"reference_{'held' if hold_input else 'zoh'}.yaml", data)
+    return write_diagram(folder, "reference_zoh.yaml", data)
 
 
 # -- the engine calls that Model Exchange needs ------------------------------------------------
@@ -170,14 +165,11 @@ def test_cs_plant_matches_native_with_the_same_exchange(tmp_path):
     assert error < 1e-6
     assert np.allclose(q_fmu[0], Q0) and np.max(np.abs(q_fmu[-1])) < 1e-3
     continuous = load(JOINT_PD, "tuned").simulate(settings=tight, log=["robot.q"])
-    measured_only = load(sampled_reference(tmp_path, hold_input=False), "tuned").simulate(
-        settings=tight, log=["robot.q"])
+    from_continuous = np.max(np.abs(continuous["robot.q"] - q_fmu))
     print(f"\nCS plant at 1 ms, joint_pd tuned, 10 s: max |q_fmu - q_ref| = {error:.2e} rad "
-          "(native, q, qdot and tau held at 1 kHz)")
-    print(f"  against the continuous-time run: "
-          f"{np.max(np.abs(continuous['robot.q'] - q_fmu)):.2e} rad")
-    print(f"  against native with only q, qdot held: "
-          f"{np.max(np.abs(measured_only['robot.q'] - q_fmu)):.2e} rad")
+          f"(native, q and qdot held at 1 kHz); against the continuous-time run: "
+          f"{from_continuous:.2e} rad")
+    assert from_continuous < 1e-3  # a hold of 1 ms: on average 0.5 ms of delay
 
 
 def test_me_plant_matches_native():
@@ -225,22 +217,28 @@ def test_plant_fmu_is_reused_for_other_initial_states(fmu_cache):
 
 
 # -- the Fmu block on its own ------------------------------------------------------------------
-def test_cs_order_of_exchange(plant_fmu, tmp_path):
-    """y(t_k) is published at t_k, the input sampled at t_k shows at t_k+1."""
+def test_cs_block_reads_sets_and_steps(plant_fmu):
+    """The block does I/O and steps only: its outputs change when they are read, and an
+    input set at t_k acts over the step to t_k+1 (a push from rest: qdot = h M(0)^-1 tau)."""
     block = make_block("Fmu", path=str(plant_fmu), step="10 ms",
                        start_values={"q": [0.0, 0.0, 0.0], "g": 0.0, "friction": 0.0})
     assert block.d.feedthrough == {k: () for k in block.d.outputs}
     assert block.sampling.period == pytest.approx(0.01)
-    push = {"tau": np.array([1.0, 0.0, 0.0]), "tau_ext": np.zeros(3)}
+    push = np.array([1.0, 0.0, 0.0])
     block.start(0.0)
     try:
-        assert np.all(block.output_numeric(0.0, push)["qdot"] == 0.0)
-        block.update_numeric(0.0, push)  # publishes y(0), steps to 0.01 s with the push
-        assert np.all(block.output_numeric(0.0, push)["qdot"] == 0.0)
-        block.update_numeric(0.01, push)  # publishes y(0.01)
-        assert block.output_numeric(0.01, push)["qdot"][0] > 0
+        assert np.all(block.output_numeric(0.0, {})["qdot"] == 0.0)
+        block.set_inputs({"tau": push, "tau_ext": np.zeros(3)})
+        block.do_step(0.0)
+        assert np.all(block.output_numeric(0.01, {})["qdot"] == 0.0)  # held until read
+        block.read_outputs()
+        qdot = block.output_numeric(0.01, {})["qdot"].copy()
     finally:
         block.stop()
+    weightless = ROBOT.vector().copy()
+    weightless[ROBOT.theta_names().index("g")] = 0.0
+    qddot = arm_model(ROBOT).function("fd")(np.zeros(3), np.zeros(3), push, weightless)
+    np.testing.assert_allclose(qdot, 0.01 * np.asarray(qddot).reshape(-1), rtol=1e-3)
 
 
 def test_port_grouping():
@@ -256,7 +254,7 @@ def test_port_grouping():
 def test_errors_name_the_parameter(plant_fmu, tmp_path):
     def problem(**robot):
         with pytest.raises(DiagramError) as info:
-            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot))
+            load(fmu_diagram(tmp_path, robot.pop("path", plant_fmu), **robot), trust=True)
         return str(info.value)
 
     text = tmp_path / "notes.fmu"
@@ -277,9 +275,11 @@ def test_errors_name_the_parameter(plant_fmu, tmp_path):
 
 
 def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}))
-    with pytest.raises(FmuCallError) as info:
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"cs_step": -1.0}), trust=True)
+    with pytest.raises(FmuCallError) as info, pytest.warns(FmuLogWarning) as logged:
         d.simulate()
+    assert "FMU 'robot' [error] logStatusError: fmi2SetReal: cs_step must be positive" in \
+        str(logged[0].message)  # forwarded to the user with its status and category
     message = str(info.value)
     assert "fmi2SetReal failed with status 3 (error)" in message
     assert "cs_step must be positive, got -1" in message
@@ -287,7 +287,8 @@ def test_failed_fmi_call_reports_status_and_log(plant_fmu, tmp_path):
 
 
 def test_start_values_change_the_run(plant_fmu, tmp_path):
-    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}))
+    d = load(fmu_diagram(tmp_path, plant_fmu, start_values={"q": "[10, 0, 0] deg"}),
+             trust=True)
     result = d.simulate(t_end=0.05)
     assert result["robot.q"][0].tolist() == [math.radians(10), 0.0, 0.0]
     assert np.all(result["robot.q"][1:, 0] < math.radians(10))  # PD pulls it towards 0
@@ -327,7 +328,7 @@ def test_cache_is_deterministic(tmp_path, monkeypatch):
     assert again == first and again.stat().st_mtime_ns == stamp
     assert first.name.startswith("planar3_plant-")
     assert cache.cache_path(plant_fmu_spec(ROBOT, 0.6, Q0, 0.0), tmp_path) != first
-    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name, f"{first.name}.sha256"]
     monkeypatch.setenv("HRISIM_CACHE", str(tmp_path / "root"))
     assert cache.default_cache_dir() == tmp_path / "root" / "fmus"
     monkeypatch.delenv("HRISIM_CACHE")

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["Context", "Section", "fmt", "matrix_text", "state_indices"]
+from hrisim.core.outputs import output_path
+
+__all__ = ["Context", "Section", "equilibrium_text", "fmt", "matrix_text", "state_indices",
+           "verdict"]
 
 
 def fmt(value, digits: int = 4) -> str:
@@ -20,6 +22,17 @@ def fmt(value, digits: int = 4) -> str:
     if not np.isfinite(value):
         return "never" if value == np.inf else str(value)
     return f"{value:.{digits}g}"
+
+
+def verdict(difference: float, tolerance: float = 1e-6) -> str:
+    """How a measured difference reads: "they agree" or "they do NOT agree"."""
+    return "they agree" if difference <= tolerance else "they do NOT agree"
+
+
+def equilibrium_text(op) -> str:
+    """|xdot| at an operating point and whether that is an equilibrium."""
+    return (f"|xdot| = {fmt(op.xdot_norm, 3)}, "
+            + ("an equilibrium" if op.is_equilibrium else "NOT an equilibrium"))
 
 
 def matrix_text(A, digits: int = 4) -> str:
@@ -80,6 +93,8 @@ class Context:
     out: Path
     simulate: bool = True
     diagram: object = None
+    at_time: float | None = None  # --at-time: linearise at the state at this time
+    loop: str | None = None  # --loop: where the loop is opened
 
     def __post_init__(self):
         self.path = Path(self.path)
@@ -114,36 +129,45 @@ class Context:
 
         self.out.mkdir(parents=True, exist_ok=True)
         fig.tight_layout()
-        fig.savefig(self.out / name)
+        fig.savefig(output_path(self.out, name))
         pyplot.close(fig)
         section.figure(name, caption)
 
     def linearize(self, diagram, inputs, outputs, equilibrium=False):
-        """``hrisim.core.linearize.linearize`` with its warnings collected, not printed."""
-        from hrisim.core.linearize import linearize
+        """``hrisim.core.linearize.linearize``: (model, operating point, notes on the point).
 
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ss, op = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
-        return ss, op, [str(w.message) for w in caught]
+        The closed forms of the sections are continuous: a sampled diagram is linearised here
+        with its holds taken as wires (its continuous design), and the notes say so."""
+        from hrisim.core.linearize import LinearizationError, linearize
+
+        if not diagram.system.z.size:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
+            return lin.ss, lin.point, list(lin.point.notes)
+        try:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
+                            holds="continuous")
+            note = ("the diagram's zero-order holds are taken as wires here: this is the "
+                    "continuous design; the sampled loop is in 'The linearised diagram'")
+        except LinearizationError as exc:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium, holds="frozen")
+            note = (f"the discrete states are held at their initial values here ({exc}); "
+                    "the sampled model is in 'The linearised diagram'")
+        return lin.ss, lin.point, list(lin.point.notes) + [note]
 
     def linearize_at_rest(self, diagram, inputs, outputs):
         """Linearise at the initial state; if that is not an equilibrium, at the equilibrium
         Newton's method finds from it, when it finds one (otherwise at the initial state)."""
-        ss, op, warns = self.linearize(diagram, inputs, outputs)
+        ss, op, notes = self.linearize(diagram, inputs, outputs)
         if op.is_equilibrium:
-            return ss, op, warns
-        try:
-            ss_eq, op_eq, more = self.linearize(diagram, inputs, outputs, equilibrium=True)
-        except (ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
-            return ss, op, warns + [f"no equilibrium found from the initial state ({exc}); "
-                                    "linearised at the initial state"]
-        if op_eq.is_equilibrium and np.all(np.isfinite(op_eq.x)):
-            return ss_eq, op_eq, [f"the initial state is not an equilibrium (|xdot| = "
-                                  f"{op.xdot_norm:.3g}); linearised at the equilibrium found "
-                                  "from it"]
-        return ss, op, warns + ["no equilibrium found from the initial state; linearised at "
-                                "the initial state"]
+            return ss, op, notes
+        ss_eq, op_eq, more = self.linearize(diagram, inputs, outputs, equilibrium=True)
+        if op_eq.is_equilibrium:
+            return ss_eq, op_eq, more + [f"the initial state is not an equilibrium (|xdot| = "
+                                         f"{op.xdot_norm:.3g}); linearised at the equilibrium "
+                                         "found from it"]
+        return ss, op, notes + more + [f"no equilibrium found from the initial state; "
+                                       f"linearised at the initial state, |xdot| = "
+                                       f"{op.xdot_norm:.3g} (not an equilibrium)"]
 
     def driven(self, block: str, port: str, diagram=None) -> bool:
         """Whether an input port is wired (not left at its default)."""

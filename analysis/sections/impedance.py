@@ -20,7 +20,17 @@ import control
 import numpy as np
 
 from ..impedance import cartesian_inertia, impedance_modes
-from .common import Context, Section, arm_part, fmt, matrix_text, plt, state_indices
+from ..loops import mode_bandwidth
+from .common import (
+    Context,
+    Section,
+    arm_part,
+    fmt,
+    matrix_text,
+    plt,
+    state_indices,
+    verdict,
+)
 
 GRID_POINTS = 241  # per axis of the (q2, q3) grid over [-pi, pi]
 RADIUS_BINS = 40
@@ -145,7 +155,7 @@ def _linearised(ctx: Context, imp: str, q_op: np.ndarray, friction, K, D, Lam) -
     return {"poles": poles, "dropped": dropped, "damp_zeta": damp_zeta,
             "cartesian_poles": expected, "match": float(max(distance)),
             "other_poles": np.array(remaining), "op": op, "warnings": warns,
-            "q": op.x[iq], "friction": np.asarray(d.blocks[robot].friction, dtype=float)}
+            "q": op.state[iq], "friction": np.asarray(d.blocks[robot].friction, dtype=float)}
 
 
 ZERO_POLE = 1e-6  # |s| below which a pole is shown as 0 (the self-motion's free position)
@@ -173,9 +183,16 @@ def impedance_section(ctx: Context) -> Section | None:
     q_op = np.asarray(arm.per_joint("q0"), dtype=float)
     if ctx.equilibrium:
         n = arm.n
-        ss, op, warns = ctx.linearize_at_rest(d0, [], [f"{robot}.q"])
-        if op.is_equilibrium:
-            q_op = op.x[state_indices(ss, robot, "q", n)]
+        ss, op, warns = ctx.linearize_at_rest(d0, [f"{robot}.tau_ext"], [f"{robot}.q"])
+        q_eq = op.state[state_indices(ss, robot, "q", n)]
+        q_eq = np.mod(q_eq + np.pi, 2 * np.pi) - np.pi  # the same configuration, in (-pi, pi]
+        if op.is_equilibrium and float(model.eval("w", q_eq)) < SINGULAR_W:
+            sec.note(f"The equilibrium found from the initial state, q = "
+                     f"{matrix_text(np.degrees(q_eq))} deg, is kinematically singular "
+                     f"(sqrt(det(J J^T)) = {fmt(float(model.eval('w', q_eq)), 3)} m^2): "
+                     "Lambda does not exist there; the initial state is used.")
+        elif op.is_equilibrium:
+            q_op = q_eq
             sec.text(f"Operating point: the equilibrium found from the initial state "
                      f"(|xdot| = {fmt(op.xdot_norm, 3)}).")
         else:
@@ -202,11 +219,16 @@ def impedance_section(ctx: Context) -> Section | None:
              f"{matrix_text(np.degrees(q_op))} deg the TCP is at {matrix_text(x)} m, "
              f"{fmt(np.linalg.norm(x))} m from the base, and Lambda = (J M^-1 J^T)^-1 = "
              f"{matrix_text(Lam)} kg.")
-    sec.table(["direction", "angle from +x (deg)", "omega_i (rad/s)", "zeta_i"],
+    numbers["direction_bandwidth_rad_s"] = [mode_bandwidth(w, z) for w, z in
+                                            zip(modes.omega, modes.zeta)]
+    sec.table(["direction", "angle from +x (deg)", "omega_i (rad/s)", "zeta_i",
+               "bandwidth (rad/s)"],
               [[matrix_text(modes.directions[:, i], 3), fmt(angles[i]), fmt(modes.omega[i]),
-                fmt(modes.zeta[i])] for i in range(2)],
+                fmt(modes.zeta[i]), fmt(numbers["direction_bandwidth_rad_s"][i])]
+               for i in range(2)],
               "Principal directions of the TCP: K v = omega^2 Lambda v, "
-              "zeta = v^T D v / (2 omega v^T Lambda v).")
+              "zeta = v^T D v / (2 omega v^T Lambda v); bandwidth: -3 dB of "
+              "omega^2 / (s^2 + 2 zeta omega s + omega^2).")
     sec.text("Lambda only rotates with q1 (checked: turning q1 by 1 rad changes Lambda by "
              f"R Lambda R^T to {fmt(numbers['Lambda_rotation_check'], 2)}), so with isotropic "
              "K and D the damping ratios depend on q2 and q3 only.")
@@ -233,8 +255,9 @@ def impedance_section(ctx: Context) -> Section | None:
         if friction is not None:
             sec.text(f"Linearised {label} from {robot}.tau_ext to {robot}.x at rest at this q "
                      f"({where}): poles {poles_text}. The 2-DOF model "
-                     f"Lambda x'' + D x' + K x = 0 has the poles {model_text}, found among "
-                     f"them to {fmt(lin['match'], 2)} (relative); the rest, {rest_text}, "
+                     f"Lambda x'' + D x' + K x = 0 has the poles {model_text}; the nearest of "
+                     f"them differ from these by at most {fmt(lin['match'], 2)} (relative, "
+                     f"{verdict(lin['match'])}); the rest, {rest_text}, "
                      "belong to the self-motion, which the impedance does not stiffen (a "
                      f"double pole at 0; shown as 0 below |s| = {fmt(ZERO_POLE)}).")
         else:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .outputs import atomic_directory
+from .resultdir import atomic_directory
 
 __all__ = ["Result", "atomic_directory", "manifest"]
 

@@ -2,9 +2,10 @@
 functions, what happens at a sample instant, the opaque blocks' outputs, and the record.
 
 Semantics: at a sample instant every discrete block due then updates at once from the values
-just before the instant, table sources move to their next sample and co-simulated blocks are
-stepped; outputs are logged after the update (right-continuous). A run's state lives here,
-never in the blocks or the system.
+just before the instant, table sources move to their next sample and co-simulated FMUs
+exchange and step as the co-simulation master rules (`hrisim.fmus.master`); outputs are
+logged after the update (right-continuous). A run's state lives here, never in the blocks or
+the system.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import sys
 import casadi as ca
 import numpy as np
 
+from hrisim.fmus.master import CoSimulationMaster
+
 from ..block import OpaqueBlock
 from ..errors import SimulationError
 from ..fastcall import FastFunction
@@ -23,6 +26,7 @@ from ..system import System
 from .culprit import culprit
 from .events import Event
 from .grid import TickGrid
+from .opaque_events import OpaqueEvents
 from .trace import Trace, logged_outputs, samples
 
 
@@ -59,9 +63,11 @@ class RunContext:
             name: FastFunction(f) for name, f in system.opaque_inputs.items()})
         # Opaque blocks with continuous states (an FMU in Model Exchange) get their part of x.
         self.stateful = [n for n in system.opaque if system.blocks[n].d.x0.size]
-        self.feeds_through = {n: any(system.blocks[n].feeds(o)
-                                     for o in system.blocks[n].d.outputs)
+        self.master = CoSimulationMaster(system, settings.master)
+        self.feeds_through = {n: n not in self.master and any(  # CS FMUs hold their outputs
+            system.blocks[n].feeds(o) for o in system.blocks[n].d.outputs)
                               for n in system.opaque}
+        self.opaque_events = OpaqueEvents(self)  # the events opaque blocks keep themselves
 
     # -- opaque blocks --------------------------------------------------------------------------
     def inputs(self, name: str, t: float, x, z, e) -> dict:
@@ -94,10 +100,12 @@ class RunContext:
             e = self.opaque_e(t, x, z, e.copy())  # the values just before the instant
         if not due:
             return z, e
+        e = self.master.communicate(t, due, e, lambda name, ev: self.inputs(name, t, x, z, ev),
+                                    lambda ev: self.opaque_e(t, x, z, ev))
         znext = self.f_znext(t, x, z, self.p, e) if z.size else z
         stepped = [(name, self.inputs(name, t, x, z, e)) for name in due
                    if isinstance(self.sys.blocks[name], OpaqueBlock)
-                   and name not in self.sys.disabled]
+                   and name not in self.sys.disabled and name not in self.master]
         z = z.copy()
         for name in due:
             if name in self.sys.z.slots:
@@ -109,8 +117,8 @@ class RunContext:
         return z, self.opaque_e(t, x, z, e)
 
     def step_opaque(self, t: float, stepped: list[tuple[str, dict]]) -> None:
-        """Advance the opaque blocks due at ``t`` (co-simulated FMUs, callbacks), each with
-        its inputs from just before the instant: ``[(name, inputs by port), ...]``."""
+        """Advance the opaque blocks due at ``t`` that the co-simulation master does not step,
+        each with its inputs from just before the instant: ``[(name, inputs by port), ...]``."""
         for name, u in stepped:
             self.sys.blocks[name].update_numeric(t, u)
 

@@ -1,0 +1,189 @@
+"""Exact linearisation of a diagram as python-control ``StateSpace`` models with signal names.
+
+``linearize(diagram, inputs, outputs)`` gives dx = A dx + B dw, dy = C dx + D dw around an
+operating point, ``w`` an additive signal at the chosen input ports (analysis points) and
+``y`` the chosen output ports. A diagram with sampled blocks gives the discrete-time model of
+its period map (``dt`` = the period; see :mod:`.sampled`). Time-varying sources are frozen at
+the point and table sources (noise) read their mean (see :mod:`.model`). Names keep hrisim's
+spelling with '/' for '.', which python-control reserves (``robot.q[0]`` -> ``robot/q[0]``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .jacobians import (
+    Continuous,
+    Sampled,
+    continuous_start,
+    control_names,
+    hold_as_wire,
+)
+from .model import EquationModel, LinearizationError, PortNameError
+from .point import EQUILIBRIUM_TOLERANCE, OperatingPoint, newton, trajectory_point
+from .sampled import SUBSTEP, schedule, zoh_composition
+
+__all__ = ["EQUILIBRIUM_TOLERANCE", "Linearization", "LinearizationError", "OperatingPoint",
+           "PortNameError", "control_names", "linearize", "pole_table"]
+
+
+@dataclass
+class Linearization:
+    """What :func:`linearize` found.
+
+    ``ss``: the model from ``inputs`` to ``outputs`` (continuous, or discrete with ``dt``);
+    ``loop``: the closed loop from the opening's injection to the signal returning there
+    (None without ``loop``; :mod:`hrisim.analysis.loops` turns it into L, S and margins);
+    ``point``: the operating point; ``rates``: block -> (period, offset) of the sampled
+    blocks; ``tables``: the noise sources read at their mean; ``zoh_check``: for one rate at
+    a rest point, max |A - A_zoh| against the zero-order-hold composition.
+    """
+
+    ss: object
+    point: OperatingPoint
+    loop: object = None
+    loop_name: str | None = None
+    rates: dict = field(default_factory=dict)
+    tables: list = field(default_factory=list)
+    dropped_states: list = field(default_factory=list)
+    zoh_check: float | None = None
+
+    @property
+    def dt(self) -> float:
+        return float(self.ss.dt or 0.0)
+
+    def poles(self) -> list[dict]:
+        return pole_table(np.linalg.eigvals(np.asarray(self.ss.A, dtype=float)), self.dt)
+
+    @property
+    def stable(self) -> bool:
+        """Asymptotically stable: every |z| < 1, or Re s < 0, by more than 1e-9 (a pole on
+        the boundary, such as a free self-motion, is not stable)."""
+        return is_stable(np.linalg.eigvals(np.asarray(self.ss.A, dtype=float)), self.dt)
+
+
+def is_stable(poles, dt: float = 0.0) -> bool:
+    poles = np.atleast_1d(poles)
+    if dt:
+        return bool(np.all(np.abs(poles) < 1.0 - 1e-9))
+    return bool(np.all(poles.real < -1e-9 * np.maximum(1.0, np.abs(poles))))
+
+
+def pole_table(poles, dt: float = 0.0) -> list[dict]:
+    """Each pole with omega = |s| and zeta = -Re(s) / |s|; for dt > 0 the pole is z and
+    s = ln(z) / dt its continuous equivalent (z = 0, a deadbeat state, has no s)."""
+    rows = []
+    for p in sorted(np.atleast_1d(poles), key=lambda c: (-abs(c), c.imag)):
+        row = {"re": float(p.real), "im": float(p.imag)}
+        s = p
+        if dt:
+            row["z_abs"] = float(abs(p))
+            s = np.log(complex(p)) / dt if abs(p) > 1e-12 else complex(-np.inf, 0.0)
+            row["s_re"], row["s_im"] = float(s.real), float(s.imag)
+        omega = abs(s)
+        row["omega"] = float(omega)
+        row["zeta"] = float(-s.real / omega) if 0 < omega < np.inf else (1.0 if omega else None)
+        rows.append(row)
+    return rows
+
+
+def linearize(diagram, inputs=(), outputs=(), at=None, equilibrium: bool = False,
+              loop: str | None = None, holds: str = "sampled",
+              substep: float = SUBSTEP, integrator: str = "rk4") -> Linearization:
+    """Linearise ``diagram`` from ``inputs`` (input ports) to ``outputs`` (output ports).
+
+    Parameters
+    ----------
+    diagram : a :class:`~hrisim.core.diagram.Diagram` or the path of a diagram file
+    inputs : input ports ``block.port`` where a perturbation enters
+    outputs : output ports ``block.port``
+    at : None (the initial state), ``{"block.param": value}`` (the initial state with these
+        parameter values), a time T in seconds (the state at T on the trajectory) or the
+        :class:`OperatingPoint` of another linearisation of this diagram
+    equilibrium : solve for the equilibrium (the fixed point of the period map) from there;
+        done anyway when a time-varying source had to be frozen
+    loop : ``block.port`` where a loop is opened (an input port, or an output port and all
+        it drives)
+    holds : ``sampled`` (the period map), ``continuous`` (every ZeroOrderHold taken as a
+        wire: the continuous design the sampled loop approximates) or ``frozen`` (the
+        discrete states held at their values: a continuous model that ignores the updates)
+    substep : largest RK4 step inside a period (s)
+    integrator : how the period map integrates: ``rk4`` (substeps, differentiated
+        exactly) or ``cvodes`` (its forward sensitivities, rtol 1e-12)
+
+    Returns
+    -------
+    :class:`Linearization`
+    """
+    from hrisim.core.diagram import Diagram, load
+
+    if not isinstance(diagram, Diagram):
+        diagram = load(Path(diagram))
+    how, t, x, z = "initial", 0.0, None, None
+    if isinstance(at, OperatingPoint):
+        how, t, x, z = at.how, at.t, at.x, at.z
+    elif isinstance(at, dict) and at:
+        diagram = load(diagram.path, diagram.variant, {**diagram.overrides, **at},
+                       trust=diagram.trust)
+        how = "at"
+    elif isinstance(at, (int, float)) and not isinstance(at, bool):
+        how, t = "time", float(at)
+        x, z = trajectory_point(diagram, t)
+    if outputs and not inputs:
+        raise LinearizationError("outputs need at least one input port: python-control has "
+                                 "no model with outputs and no inputs")
+    model = EquationModel(diagram, inputs, outputs, loop, t, x, z)
+    if holds == "continuous":
+        hold_as_wire(model)
+    elif holds == "frozen":
+        model.system.z = type(model.system.z)()  # held at their values: no period map
+    elif holds != "sampled":
+        raise LinearizationError(f"holds must be 'sampled', 'continuous' or 'frozen', not "
+                                 f"'{holds}'")
+    sched = schedule(model)
+    notes = []
+    if model.frozen and not equilibrium:
+        equilibrium = True
+        notes.append("the loop with its time-varying inputs frozen is linearised at its own "
+                     "equilibrium, found by Newton from the point where they were frozen")
+    z_at = model.z_at if sched else np.zeros(0)
+    v = np.concatenate([model.x_live, z_at])
+    lin = Sampled(model, sched, substep, integrator) if sched else Continuous(model)
+    start = how
+    newton_info = None
+    if equilibrium:
+        found = {"converged": False}
+        if sched:  # a rest point of the loop with its holds as wires is a fixed point
+            start_v = continuous_start(diagram, inputs, outputs, t, x, z, model, v)
+            if start_v is not None:
+                found = newton(lin.residual, start_v)
+                if found["converged"]:
+                    notes.append("the fixed point was searched from the equilibrium of the "
+                                 "loop with its holds taken as wires")
+        if not found["converged"]:
+            found = newton(lin.residual, v)
+        newton_info = {"start": start, "converged": found["converged"],
+                       "iterations": found["iterations"], "residual": found["residual"]}
+        if found["converged"]:
+            v, how = found["v"], "equilibrium"
+        else:
+            notes.append(f"Newton did not converge from the {start} point "
+                         f"({found['iterations']} iterations, |residual| = "
+                         f"{found['residual']:.3g}); linearised at the {start} point")
+    ss, closed_loop, rest = lin.models(v)
+    nx = model.xs.numel()
+    point = OperatingPoint(how, model.full_state(v[:nx]), v[nx:] if sched else model.z_at,
+                           v, t, rest, {k: np.asarray(val) for k, val in
+                                     model.frozen_values.items()}, newton_info, notes)
+    check = None
+    if sched and len(sched.instants) == 1 and \
+            float(np.linalg.norm(np.asarray(model.f(v[:nx], v[nx:], 0)))) < 1e-9:
+        check = float(np.max(np.abs(np.asarray(ss.A) - zoh_composition(model, v,
+                                                                         sched.period))))
+    return Linearization(ss, point, closed_loop, loop, sched.rates if sched else {},
+                         list(model.system.tables), model.dropped_states, check)
+
+
