@@ -21,6 +21,20 @@ from .events import Event
 
 TINY = np.finfo(float).tiny
 SAME_TIME_EVENTS = 1000  # events in a row without time advancing: a chattering model
+# Bounds on the derivatives of one segment (the shipped 10 s scenarios need at most 2e4), which
+# also bound the memory of its dense output:
+MAX_EVALUATIONS = 2 * 10**6
+PROJECTED = 10**8  # past FIRST_LOOK, the pace so far may not project more than this
+FIRST_LOOK = 10**5
+MAX_BAD = 1000  # evaluations giving NaN/Inf while the step shrinks towards the first one
+
+
+class _Abort(Exception):
+    """Raised from the right-hand side to end ``solve_ivp`` at (t, x, e)."""
+
+    def __init__(self, t, x, e, evaluations: int | None = None):
+        super().__init__()
+        self.t, self.x, self.e, self.evaluations = t, np.array(x), e, evaluations
 
 
 class ScipySolver(SegmentedSolver):
@@ -33,15 +47,33 @@ class ScipySolver(SegmentedSolver):
         self.solve_ivp = solve_ivp
 
     def segment(self, t0, t1, x, z, e, t_eval, recorded):
-        """See :meth:`SegmentedSolver.segment`; fires the pending events on the way."""
+        """See :meth:`SegmentedSolver.segment`; fires the pending events on the way.
+
+        A non-finite step ends it at once (scipy would shrink a NaN step forever), and so
+        does a pace that would need more than ``PROJECTED`` derivatives to reach ``t1``
+        (steps collapsing on a diverging or very stiff system).
+        """
         ctx, opaque = self.ctx, self.ctx.opaque_events
-        first_bad = []
+        evaluations, bad = 0, []  # bad: the earliest evaluation that gave NaN/Inf
+        last = [t0, x, e]
 
         def rhs(t, xv):
+            nonlocal evaluations
+            evaluations += 1
             ev = ctx.opaque_e(t, xv, z, e.copy()) if ctx.sys.opaque else e
+            last[:] = t, xv, ev
             xdot = ctx.f_xdot(t, xv, z, ctx.p, ev)
-            if not np.all(np.isfinite(xdot)) and (not first_bad or t < first_bad[0][0]):
-                first_bad[:] = [(t, np.array(xv), ev)]
+            if not np.isfinite(np.sum(xdot)):
+                # scipy shrinks the step and retries, closing in on where it went bad ...
+                if not bad or t < bad[0].t:
+                    bad[:] = [_Abort(t, xv, ev)]
+                # ... unless the step itself is no longer finite: then it would loop forever.
+                if len(bad) > MAX_BAD or not np.isfinite(t):
+                    raise bad[0]
+                bad.append(None)
+            if evaluations > FIRST_LOOK and (evaluations > MAX_EVALUATIONS or
+                                             evaluations * (t1 - t0) > PROJECTED * (t - t0)):
+                raise _Abort(t, xv, ev, evaluations)
             return xdot
 
         repeats = 0
@@ -53,15 +85,15 @@ class ScipySolver(SegmentedSolver):
             above = opaque.indicators(t0, x, z, e) > 0
             own = self._opaque_functions(t0, above, z, e, asked) \
                 if opaque.n_indicators or opaque.watch else []
-            sol = self.solve_ivp(rhs, (t0, t_stop), x, method=ctx.s.scipy_method,
-                                 rtol=ctx.s.rtol, atol=ctx.s.atol, dense_output=True,
-                                 events=(funcs + own) or None)
+            try:
+                sol = self.solve_ivp(rhs, (t0, t_stop), x, method=ctx.s.scipy_method,
+                                     rtol=ctx.s.rtol, atol=ctx.s.atol, dense_output=True,
+                                     events=(funcs + own) or None)
+            except _Abort as stop:
+                raise SimulationError(self._stopped(stop, t0, t1, z)) from None
             if sol.status == -1:
-                t_bad, x_bad = sol.t[-1], sol.y[:, -1]
-                ev = ctx.opaque_e(t_bad, x_bad, z, e.copy()) if ctx.sys.opaque else e
-                if first_bad:  # the earliest evaluation that produced NaN/Inf
-                    t_bad, x_bad, ev = first_bad[0]
-                raise SimulationError(f"{culprit(ctx, t_bad, x_bad, z, ev)}; the integrator "
+                t_bad, x_bad, e_bad = (bad[0].t, bad[0].x, bad[0].e) if bad else last
+                raise SimulationError(f"{culprit(ctx, t_bad, x_bad, z, e_bad)}; the integrator "
                                       f"stopped: {sol.message}")
             k = next((i for i, te in enumerate(sol.t_events) if len(te)), None) \
                 if sol.status == 1 else None
@@ -91,6 +123,16 @@ class ScipySolver(SegmentedSolver):
             if t_end >= t1:
                 return x, t1, False
             t0 = t_end
+
+    def _stopped(self, stop: _Abort, t0, t1, z) -> str:
+        """What ended the integration from the right-hand side, and where."""
+        found = culprit(self.ctx, stop.t, stop.x, z, stop.e)
+        if stop.evaluations is None:
+            return f"{found}; the integrator stopped"
+        return (f"{found}; the {self.ctx.s.scipy_method} integrator stopped after "
+                f"{stop.evaluations} derivatives on the way from {t0:.6g} s to {t1:.6g} s "
+                "(its steps collapsed); if the system is stiff rather than diverging, use "
+                "scipy_method BDF or Radau, or method cvodes")
 
     def _record(self, times, sol, z, e, recorded) -> None:
         """The samples at ``times`` of the integration ``sol``."""
