@@ -167,6 +167,11 @@ def linear_section(ctx: Context) -> Section | None:
                  + ", ".join(f"{k} {fmt(v)} rad/s" for k, v in bw.items()) + ".")
     if lin.loop is not None:
         _loop_part(ctx, sec, lin)
+        if boundary:
+            sec.note("The closed loop has a pole on the stability boundary: it is only "
+                     "marginally stable, and along that mode each L_i tends to -1 towards zero "
+                     "frequency. The margins below the grid's lowest frequency are zero; those "
+                     "shown describe the crossings above it.")
     return sec
 
 
