@@ -223,9 +223,9 @@ def test_me_bouncing_ball_bounces_at_the_closed_form_times(version, tmp_path):
     assert np.all(result["fmu.v"][after, 0] == 0.0)
 
 
-@pytest.mark.parametrize("version", ["fmi2", "fmi3"])
-def test_me_stair_counts_at_its_time_events(version, tmp_path):
-    result = run_me(tmp_path, version, "Stair", 10.0, 0.05)
+@pytest.mark.parametrize(("version", "log_step"), [("fmi2", 0.05), ("fmi3", 0.1)])
+def test_me_stair_counts_at_its_time_events(version, log_step, tmp_path):
+    result = run_me(tmp_path, version, "Stair", 10.0, log_step)
     fired = [t for name, t in result.events if name == "fmu: time event"]
     np.testing.assert_allclose(fired, np.arange(1.0, 10.0), rtol=0, atol=1e-9)
     counter = result["fmu.counter"][:, 0]

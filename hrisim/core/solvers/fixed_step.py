@@ -33,7 +33,8 @@ class FixedStepSolver(Solver):
                 t = times[tick]
                 for j in range(n_sub):
                     x_prev, t_prev = x, t + j * h
-                    x = self._step(step, t_prev, x, z, e, h)
+                    t_next = times[tick + 1] if j == n_sub - 1 else t_prev + h
+                    x = self._step(step, t_prev, x, z, e, h, t_next)
                     if ctx.sys.opaque and not (j == n_sub - 1 and tick + 1 in hits):
                         e = ctx.opaque_e(t_prev + h, x, z, e)  # (an instant does it itself)
                     fired = self._locate_event(step, t_prev, h, x_prev, x, z, e) \
@@ -53,19 +54,20 @@ class FixedStepSolver(Solver):
                 bar.update(1)
         return ctx.trace(recorded, self.method)
 
-    def _step(self, step, t, x, z, e, h):
-        """One step from ``t``, split at the opaque blocks' time events inside it, which
-        are handled there; then the accepted step is passed on to the blocks that ask."""
+    def _step(self, step, t, x, z, e, h, t_next):
+        """One step of ``h`` from ``t`` to ``t_next`` (the grid's time, ``t + h`` up to
+        rounding), split at the opaque blocks' time events up to ``t_next``, which are
+        handled there; then the accepted step is passed on to the blocks that ask."""
         ctx, opaque = self.ctx, self.ctx.opaque_events
-        t_end = t + h
-        while (t_event := opaque.next_time(t, t_end)) is not None:
+        start = t
+        while (t_event := opaque.next_time(t, t_next)) is not None:
             x = split_step(ctx, step, t, x, z, e, t_event - t)
             x = opaque.handle(opaque.due_at(t_event), "time event", t_event, x, z, e)
             t = t_event
-        if t < t_end:
-            x = split_step(ctx, step, t, x, z, e, t_end - t)
-        asking = opaque.completed(t_end, x, z, e) if opaque.watch else []
-        return opaque.handle(asking, "step event", t_end, x, z, e) if asking else x
+        if t < t_next:
+            x = split_step(ctx, step, t, x, z, e, h if t == start else t_next - t)
+        asking = opaque.completed(t_next, x, z, e) if opaque.watch else []
+        return opaque.handle(asking, "step event", t_next, x, z, e) if asking else x
 
     def _locate_event(self, step, t0, h, x0, x1, z, e):
         """The first pending event that crosses inside one step, by bisection on the step
