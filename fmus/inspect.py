@@ -53,7 +53,7 @@ def _check_version(path, zf: zipfile.ZipFile) -> None:
         raise FmuError(f"{path}: modelDescription.xml has no fmiVersion attribute")
     if version.startswith("1."):
         raise FmuError(f"{path} is an FMI {version} FMU, which hrisim does not support: "
-                       "export the model as FMI 2.0")
+                       "export the model as FMI 2.0 or 3.0")
     if version != "2.0" and not re.fullmatch(r"3\.\d+(\.\d+)?(-.*)?", version):
         raise FmuError(f"{path}: fmiVersion {version!r} in modelDescription.xml is not an FMI "
                        "version hrisim reads (2.0 or 3.0)")
@@ -69,6 +69,9 @@ def _binary_problems(path, md, names) -> list[str]:
             member = f"binaries/{platform}/{interface.modelIdentifier}" \
                 f"{fmpy.sharedLibraryExtension}"
             interfaces.setdefault(member, []).append(kind)
+    if not interfaces:
+        return ["neither a Co-Simulation nor a Model Exchange interface (FMI 3 Scheduled "
+                "Execution only), which hrisim does not run"]
     present = {m: kinds for m, kinds in interfaces.items() if m in names}
     if not present:
         hint = "; it has sources: rebuild with `fmpy compile`" if any(

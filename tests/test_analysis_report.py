@@ -130,7 +130,9 @@ def test_analyze_at_another_configuration(tmp_path):
                       "--at", "robot.q0=[-40, -10, 30] deg",
                       "--at", "pd.q_design=[-60, -30, 20] deg",  # keep the design at q_i
                       "--no-simulation", "--out", str(tmp_path)])
-    joint = json.loads((tmp_path / "analysis.json").read_text())["sections"]["joint"]
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    assert data["linearization"]["operating_point"]["how"] == "at"
+    joint = data["sections"]["joint"]
     case = joint["numbers"]["without_friction"]
     np.testing.assert_allclose(case["q_rad"], np.deg2rad([-40, -10, 30]), atol=1e-9)
     assert case["A_minus_closed_form_max"] < 1e-8
@@ -237,3 +239,11 @@ def test_analyze_refuses_at_time_with_state_events(tmp_path):
                                           "--no-simulation", "--out", str(tmp_path / "o")])
     assert result.exit_code == 1 and "state events" in result.output
     assert not (tmp_path / "o").exists()
+
+
+def test_analyze_names_a_loop_port_that_does_not_exist(tmp_path):
+    result = CliRunner().invoke(analyze, [str(DIAGRAMS / "joint_pd.yaml"), "--loop",
+                                          "robot.tauu", "--no-simulation", "--out",
+                                          str(tmp_path / "o")])
+    assert result.exit_code == 2 and "did you mean 'robot.tau'" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "o").exists()
