@@ -95,6 +95,22 @@ def settling_time(t, y, target, band: float = 0.02, floor: float = FLOOR) -> flo
     return None if last == len(t) - 1 else float(t[last + 1])
 
 
+def tail_error_ratio(t, y, target, window: float = 1.0,
+                     floor: float = FLOOR) -> float | None:
+    """The largest error over the last ``window`` seconds, relative to the initial error::
+
+        max_{t >= t_end - window} max_i |e_i(t)|  /  max_i |e_i(0)|
+
+    Below 0.02 it says the signal has settled within 2 % over that window. ``None`` when the
+    initial error is at most ``floor`` times the signal's scale.
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.max(np.abs(error(y, target)), axis=1)
+    if e[0] <= floor * _scale(y, target):
+        return None
+    return float(np.max(e[t >= t[-1] - window]) / e[0])
+
+
 def rise_time(t, y, target, low: float = 0.1, high: float = 0.9,
               floor: float = FLOOR) -> float | None:
     """Time to go from ``low`` to ``high`` of the way to the target, along the initial error.

@@ -35,6 +35,17 @@ def test_settling_time_is_none_when_not_settled_by_the_end_or_nothing_to_settle(
     assert m.settling_time(T, np.full(11, 3.0), 3.0) is None
 
 
+def test_tail_error_ratio_is_the_worst_error_of_the_last_window_over_the_initial_one():
+    # two axes, initial errors 2 and -1 (largest 2); over t >= 0.7 the worst is 0.1 on axis 1
+    e = np.zeros((11, 2))
+    e[0] = [2.0, -1.0]
+    e[5] = [1.0, 0.0]      # t = 0.5: outside the window of the last 0.3 s
+    e[8] = [0.02, -0.1]    # t = 0.8
+    assert m.tail_error_ratio(T, 1.0 + e, [1.0, 1.0], window=0.3) == pytest.approx(0.05)
+    assert m.tail_error_ratio(T, 1.0 + e, [1.0, 1.0], window=0.6) == pytest.approx(0.5)
+    assert m.tail_error_ratio(T, np.full(11, 3.0), 3.0) is None
+
+
 def test_rise_time_between_10_and_90_percent():
     # from 0 to the target 1: first past 10 % at 0.2 s, first past 90 % at 0.4 s
     y = np.array([0, 0.05, 0.2, 0.5, 0.95, 1.02, 1, 1, 1, 1, 1])

@@ -2,6 +2,7 @@
 what the scenarios must show."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -34,14 +35,17 @@ def test_every_figure_is_drawn_and_listed(summary):
 
 
 def test_figures_of_merit(summary):
-    assert np.allclose(by_figure(summary, "13b")["merits"]["final_x_m"], [0, 1], atol=1e-3)
+    assert np.allclose(by_figure(summary, "13b")["merits"]["final_x_axes_m"], [0, 1], atol=1e-3)
     assert by_figure(summary, "7")["merits"]["final_error_deg"] < 0.01
-    assert by_figure(summary, "9")["merits"]["overshoot_%"] == 0.0  # zeta = 1, along e(0)
+    # zeta = 1: no joint passes its target by more than 1 % except q3 (about 28 %)
+    percent = by_figure(summary, "9")["merits"]["overshoot_joints_%"]
+    assert max(percent[:2]) < 1.0 and 20.0 < percent[2] < 35.0
+    assert by_figure(summary, "6")["merits"]["settling_2%_s"] is None  # not settled in 10 s
     assert by_figure(summary, "14")["merits"]["final_m_kin"] < 0.02
     assert by_figure(summary, "15")["merits"]["final_m_kin"] > 0.08
     clean = by_figure(summary, "16")["merits"]
-    assert clean["false_alarms"] == 0 and clean["max_residual_before_contact_Nm"] < 1e-6
-    noisy = [by_figure(summary, n)["merits"]["residual_std_before_contact_Nm"][0]
+    assert clean["false_alarms"] == 0 and clean["max_residual_of_threshold_%"] < 1e-6
+    noisy = [by_figure(summary, n)["merits"]["residual_std_joints_Nm"][0]
              for n in ("19", "18", "17")]  # K_I = 1, 10, 100
     assert noisy[0] < noisy[1] < noisy[2]
 
@@ -51,3 +55,56 @@ def test_every_reaction_ends_with_less_force_than_none(summary):
     for strategy in ("stop", "gravity", "reflex", "retract"):
         assert rows[strategy]["final_force_N"] < rows["none"]["final_force_N"]
         assert rows[strategy]["detection_after_contact_s"] is not None
+
+
+def _signals(out, number):
+    path = out / f"fig{number}" / "signals.csv"
+    header = path.read_text().splitlines()[0].split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def test_overshoot_and_tail_error_agree_with_the_signals_written_next_to_the_page(summary):
+    out, _ = summary
+    header, data = _signals(out, "13")
+    x = data[:, [i for i, h in enumerate(header) if h.startswith("robot.x[")]]
+    # x starts below its target 0.5 and passes it; y starts below 0.5 too
+    expected_mm = 1e3 * (x.max(axis=0) - 0.5)
+    assert by_figure(summary, "13")["merits"]["overshoot_axes_mm"] == \
+        pytest.approx(expected_mm, abs=1e-6)
+    header, data = _signals(out, "3")
+    t = data[:, 0]
+    q = data[:, [i for i, h in enumerate(header) if h.startswith("robot.q[")]]
+    hanging = np.array([-np.pi / 2, 0, 0])
+    worst = np.max(np.abs(q[t >= t[-1] - 1.0] - hanging)) / np.max(np.abs(q[0] - hanging))
+    assert by_figure(summary, "3")["merits"]["tail_error_%"] == pytest.approx(100 * worst)
+
+
+FLAGGED = {  # figure: the figure of merit whose claim the simulation contradicts
+    "3": "tail_error_%", "7": "max_overshoot_%", "8": "max_overshoot_%",
+    "9": "max_overshoot_%", "13": "max_overshoot_%", "14": "final_over_peak_m_kin_%",
+    "15": "min_m_kin_after_leaving_alpha"}
+
+
+def test_the_page_flags_exactly_the_claims_the_simulation_contradicts(summary):
+    out, data = summary
+    page = (out / "index.html").read_text()
+    for row in data["figures"]:
+        failed = [c["metric"] for c in row["claims"] if not c["holds"]]
+        assert row["claims"], f"figure {row['figure']} checks no claim"
+        assert failed == ([FLAGGED[row["figure"]]] if row["figure"] in FLAGGED else []), \
+            row["figure"]
+    assert page.count("DIFFERS, misses by") == len(FLAGGED)
+    assert "largest overshoot of any axis = 34.8 % (needs ≤ 5.0 %): DIFFERS, misses by " \
+        "29.8 %" in page  # fig. 13: x passes the target by 76 mm of its 219 mm start error
+    assert "final m_kin, of its largest value = 12.0 % (needs ≤ 2.0 %)" in page
+
+
+def test_the_page_is_rounded_and_links_picture_yaml_and_signals(summary):
+    out, data = summary
+    page = (out / "index.html").read_text()
+    assert "None" not in page and not re.search(r"-0\.0+(?![0-9])", page)
+    assert not re.search(r"\d\.\d{6,}", page), "unrounded number on the page"
+    assert "not settled" in page and "overshoot" in page and "figures of merit are defined" in page
+    for row in data["figures"]:
+        for link in row["files"].values():
+            assert (out / link).stat().st_size > 200 and f"'{link}'" in page

@@ -1,0 +1,119 @@
+"""The HTML page of ``hrisim reproduce``: a summary of where the simulation agrees with the
+report and where it does not, then one section per figure with its claims, figures of merit,
+picture, diagram and links to its YAML and signals."""
+
+from __future__ import annotations
+
+import html
+
+from .report_claims import Verdict
+from .report_format import format_merit
+
+esc = html.escape
+
+STYLE = ("body{font-family:sans-serif;max-width:1150px;margin:auto;line-height:1.35}"
+         "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 6px;"
+         "font-size:13px;vertical-align:top}img{max-width:100%}"
+         ".ok{color:#176317}.differs{color:#a30000;font-weight:bold}"
+         ".flag{background:#ffe1e1;border:1px solid #a30000;padding:1px 5px;border-radius:3px}"
+         "img.diagram{max-width:800px;border:1px solid #ddd}")
+DEFINITIONS = (
+    "<h2>How the figures of merit are defined</h2><ul>"
+    "<li><b>overshoot</b> of an axis (joint q1..q3, or TCP x, y): the largest excursion past "
+    "its target on the side opposite to where it started, max(0, max_t -sign(e_i(0)) "
+    "e_i(t)), in units and in % of that axis's initial error |e_i(0)|. The largest "
+    "overshoot is the largest of those percentages.</li>"
+    "<li><b>settling time (2 % band)</b>: the time from which max_i |e_i(t)| stays below 2 % "
+    "of max_i |e_i(0)| until the end; <i>not settled</i> when it is outside at the end.</li>"
+    "<li><b>largest error over the last 1 s</b>: max_i |e_i(t)| for t in the last second, in "
+    "% of max_i |e_i(0)|. Below 2 % the response has settled (a free fall's target is the "
+    "arm hanging straight down, q = [-90, 0, 0] deg).</li>"
+    "<li><b>detection</b>: the residual crosses a threshold of half the contact torque on any "
+    "joint; the delay is counted from the contact, false alarms are crossings before it.</li>"
+    "<li><b>fast</b> means settled within 2 % in 5 s, half of the 10 s run.</li></ul>")
+
+
+def _verdict(v: dict) -> str:
+    verdict = Verdict(**v)
+    css = "ok" if verdict.holds else "differs"
+    return f"<li class='{css}'>{esc(verdict.text())}</li>"
+
+
+def _flag(row: dict) -> str:
+    failed = [c for c in row["claims"] if not c["holds"]]
+    if not failed:
+        return "<span class='ok'>agrees</span>"
+    return f"<span class='flag'>differs ({len(failed)} of {len(row['claims'])})</span>"
+
+
+def _summary_table(rows: list[dict]) -> list[str]:
+    parts = ["<h2>Report against simulation</h2><table><tr><th>figure</th><th>scenario</th>"
+             "<th>the report says</th><th>checked</th></tr>"]
+    for row in rows:
+        variant = f" ({esc(row['variant'])})" if row["variant"] else ""
+        parts.append(f"<tr><td><a href='#fig{row['figure']}'>{row['figure']}</a></td>"
+                     f"<td>{esc(row['title'])}<br><small>{esc(row['diagram'])}{variant}"
+                     f"</small></td><td>&ldquo;{esc(row['report_says'])}&rdquo;</td>"
+                     f"<td>{_flag(row)}</td></tr>")
+    parts.append("</table>")
+    return parts
+
+
+def _section(row: dict) -> str:
+    files = row["files"]
+    variant = f" --variant {esc(row['variant'])}" if row["variant"] else ""
+    params = ", ".join(f"{esc(k)}: {esc(v)}" for k, v in row["parameters"].items())
+    claims = "".join(_verdict(c) for c in row["claims"])
+    merits = "".join(f"<li>{esc(format_merit(k, v))}</li>" for k, v in row["merits"].items())
+    notes = "".join(f"<li>{esc(n)}</li>" for n in row["observations"])
+    return (f"<h2 id='fig{row['figure']}'>Figure {row['figure']}: {esc(row['title'])} "
+            f"{_flag(row)}</h2>"
+            f"<p><b>The report says:</b> &ldquo;{esc(row['report_says'])}&rdquo;</p>"
+            f"<p><b>Checked against the simulation:</b></p><ul>{claims}</ul>"
+            f"<img src='{row['image']}' alt='figure {row['figure']}'>"
+            f"<p><b>Figures of merit:</b></p><ul>{merits}{notes}</ul>"
+            f"<p><code>hrisim run diagrams/{esc(row['diagram'])}{variant}</code> "
+            f"({esc(row['method'])}, {row['run_time_s']} s); parameters: "
+            f"{params or 'as in the file'}. "
+            f"<a href='{files['yaml']}'>diagram YAML</a> &middot; "
+            f"<a href='{files['signals']}'>signals (CSV)</a></p>"
+            f"<p><b>Diagram:</b></p>"
+            f"<img class='diagram' src='{files['picture']}' alt='diagram {esc(row['diagram'])}'>")
+
+
+def _reactions(reactions: dict) -> list[str]:
+    units = {"peak_force_N": "N", "final_force_N": "N", "contact_duration_s": "s",
+             "detection_after_contact_s": "s"}
+    head = "".join(f"<th>{esc(k)}</th>" for k in reactions["rows"][0])
+    parts = [f"<h2>Collision reactions (report 2.7.6)</h2><table><tr>{head}</tr>"]
+    for row in reactions["rows"]:
+        cells = []
+        for key, value in row.items():
+            if value is None:
+                text = "never detected"
+            elif isinstance(value, float):
+                text = f"{value + 0.0:.3f} {units.get(key, '')}"
+            else:
+                text = str(value)
+            cells.append(f"<td>{esc(text)}</td>")
+        parts.append("<tr>" + "".join(cells) + "</tr>")
+    parts.append(f"</table><img src='{reactions['image']}' alt='collision reactions'>")
+    return parts
+
+
+def page(summary: dict) -> str:
+    """The whole ``index.html`` from the summary that ``reproduce`` writes to summary.json."""
+    rows = summary["figures"]
+    differing = [r["figure"] for r in rows if any(not c["holds"] for c in r["claims"])]
+    parts = ["<!doctype html><meta charset='utf-8'><title>hrisim: report scenarios</title>",
+             f"<style>{STYLE}</style>",
+             "<h1>Programming and control for human robot interaction: section 3</h1>",
+             f"<p>{len(rows)} runs in {summary['total_time_s']} s. The simulation differs from "
+             f"what the report says in {len(differing)} figure(s): "
+             f"{', '.join(differing) or 'none'}.</p>"]
+    parts += _summary_table(rows)
+    parts.append(DEFINITIONS)
+    parts += [_section(row) for row in rows]
+    if summary.get("reactions"):
+        parts += _reactions(summary["reactions"])
+    return "\n".join(parts)
