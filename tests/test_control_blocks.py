@@ -74,6 +74,21 @@ def test_joint_pd_law_with_matrix_gains_and_reference():
         assert np.allclose(evaluate(block, q=q, qdot=qdot)["tau"], undriven)
 
 
+def test_joint_pd_tracks_a_velocity_reference_with_the_zeta_designed_damping():
+    block = make_block("JointPD", Kp=18, zeta=1, q_design=Q_I.tolist())
+    Kd = block.Kd
+    assert np.allclose(Kd, Kd.T) and np.all(np.linalg.eigvalsh(Kd) > 0)
+    for q, qdot, q_in in random_states(4):
+        qdot_des, tau_ff = qdot[::-1] + 0.5, q_in - 1.0
+        expected = 18 * (q_in - q) + Kd @ (qdot_des - qdot) + tau_ff
+        tau = evaluate(block, q=q, qdot=qdot, q_des=q_in, qdot_des=qdot_des, tau_ff=tau_ff)
+        assert np.allclose(tau["tau"], expected, atol=1e-12)
+        # on the reference (q = q_d, qdot = qdot_d) only the feed-forward torque is left
+        on = evaluate(block, q=q_in, qdot=qdot_des, q_des=q_in, qdot_des=qdot_des,
+                      tau_ff=tau_ff)
+        assert np.allclose(on["tau"], tau_ff, atol=1e-12)
+
+
 def test_cartesian_impedance_law_and_report_gain_form():
     K, D = np.array([[14.0, 1.0], [1.0, 10.0]]), np.array([13.0, 9.0])
     x_des = np.array([0.5, 0.5])

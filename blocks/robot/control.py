@@ -50,9 +50,13 @@ class JointPD(RobotBlock):
     """Joint PD controller (report eq. 1), with an optional modal damping design (eq. 6).
 
     Inputs: ``q`` (rad), ``qdot`` (rad/s), ``q_des`` (rad, default 0: added to the parameter
-    ``q_des``).  Outputs: ``tau`` (N m), feeds through from q, qdot and q_des.
+    ``q_des``), ``qdot_des`` (rad/s, default 0), ``tau_ff`` (N m, default 0: feed-forward).
+    Outputs: ``tau`` (N m), feeds through from every input.
 
-    Equation: tau = Kp (q_d - q) - Kd qdot, q_d = q_des (parameter) + q_des (input).
+    Equation: tau = Kp (q_d - q) + Kd (qdot_des - qdot) + tau_ff, q_d = q_des (parameter) +
+    q_des (input). Left unwired, qdot_des and tau_ff read 0 and the law is the report's
+    regulator tau = Kp (q_d - q) - Kd qdot; wired to a trajectory, the same Kd (given or
+    designed from zeta) damps the tracking error.
     Kp and Kd are a scalar (k I), a vector (diagonal) or an n x n matrix. With ``zeta`` the
     damping is designed instead of given, at the configuration ``q_design`` (default: where
     the arm starts, the value of the input q at t = 0, i.e. the plant's q0):
@@ -61,7 +65,8 @@ class JointPD(RobotBlock):
     """
 
     type_name = "JointPD"
-    summary = "joint PD tau = Kp (q_des - q) - Kd qdot (Kd given or designed from zeta)"
+    summary = ("joint PD tau = Kp (q_des - q) + Kd (qdot_des - qdot) + tau_ff (Kd given or "
+               "designed from zeta)")
     params = {
         "model": MODEL,
         "Kp": Param(doc="stiffness: scalar, per joint, or n x n matrix", unit="N*m/rad"),
@@ -94,9 +99,11 @@ class JointPD(RobotBlock):
             self.d.starts_from_inputs = self.q_design is None
         self.d.inputs = {"q": Port(n, "rad"), "qdot": Port(n, "rad/s"),
                          "q_des": Port(n, "rad", default=0.0,
-                                       doc="reference, added to the parameter q_des")}
+                                       doc="reference, added to the parameter q_des"),
+                         "qdot_des": Port(n, "rad/s", default=0.0, doc="velocity reference"),
+                         "tau_ff": Port(n, "N*m", default=0.0, doc="feed-forward torque")}
         self.d.outputs = {"tau": Port(n, "N*m")}
-        self.d.feedthrough = {"tau": ("q", "qdot", "q_des")}
+        self.d.feedthrough = {"tau": ("q", "qdot", "q_des", "qdot_des", "tau_ff")}
 
     def _design(self, q_design: np.ndarray) -> None:
         try:
@@ -114,7 +121,8 @@ class JointPD(RobotBlock):
 
     def output(self, t, x, z, u, p):
         error = p["q_des"] + u["q_des"] - u["q"]
-        return {"tau": ca.mtimes(p["Kp"], error) - ca.mtimes(p["Kd"], u["qdot"])}
+        rate_error = u["qdot_des"] - u["qdot"]
+        return {"tau": ca.mtimes(p["Kp"], error) + ca.mtimes(p["Kd"], rate_error) + u["tau_ff"]}
 
 
 def cartesian_gain(block: RobotBlock, name: str) -> np.ndarray:
