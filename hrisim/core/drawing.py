@@ -1,12 +1,15 @@
 """Drawing a diagram as a picture (``hrisim graph``): Graphviz when ``dot`` is installed,
-otherwise matplotlib with a layered layout. Subsystems are framed; sampled blocks show
-their rate."""
+otherwise matplotlib with the layered layout of :mod:`hrisim.core.layout` (ports at their
+own places on each block, wires routed around blocks, index slices written on the wires).
+Subsystems are framed; sampled blocks show their rate."""
 
 from __future__ import annotations
 
 import shutil
 import subprocess
 from pathlib import Path
+
+from .layout import LINE, Box, Link, layout
 
 
 def _label(d, name: str) -> str:
@@ -17,34 +20,24 @@ def _label(d, name: str) -> str:
 
 
 def _edges(d):
-    return [(w.src.block, w.dst.block, f"{w.src.port}->{w.dst.port}") for w in d.loaded.wires]
+    return [(w.src.block, w.dst.block, f"{w.src.port}{w.src.index or ''}->"
+             f"{w.dst.port}{w.dst.index or ''}") for w in d.loaded.wires]
 
 
-def _layers(d) -> dict[str, int]:
-    """Longest-path layers after dropping the edges that close loops."""
-    succ = {n: [] for n in d.blocks}
-    for a, b, _ in _edges(d):
-        succ[a].append(b)
-    order, state = [], {}
-
-    def visit(n):
-        state[n] = 1
-        for m in succ[n]:
-            if not state.get(m):
-                visit(m)
-        state[n] = 2
-        order.append(n)
-
-    for n in d.blocks:
-        if not state.get(n):
-            visit(n)
-    rank = {n: i for i, n in enumerate(reversed(order))}
-    layer = {n: 0 for n in d.blocks}
-    for n in reversed(order):
-        for m in succ[n]:
-            if rank[m] > rank[n]:
-                layer[m] = max(layer[m], layer[n] + 1)
-    return layer
+def _boxes_and_links(d):
+    """The layout's boxes (the ports that wires use, in declaration order) and links."""
+    wires = [w for w in d.loaded.wires if w.src.block in d.blocks and w.dst.block in d.blocks]
+    used_in = {(w.dst.block, w.dst.port) for w in wires}
+    used_out = {(w.src.block, w.src.port) for w in wires}
+    boxes = {}
+    for name, block in d.blocks.items():
+        boxes[name] = Box(name, _label(d, name).split("\n"),
+                          [p for p in block.d.inputs if (name, p) in used_in],
+                          [p for p in block.d.outputs if (name, p) in used_out])
+    links = [Link(w.src.block, w.src.port, w.dst.block, w.dst.port,
+                  f"{w.src.index or ''}->{w.dst.index or ''}"
+                  if (w.src.index or w.dst.index) else "") for w in wires]
+    return boxes, links
 
 
 def _dot(d, output: Path) -> None:
@@ -68,65 +61,73 @@ def _dot(d, output: Path) -> None:
                    input="\n".join(lines), text=True, check=True, timeout=60)
 
 
-def _matplotlib(d, output: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import FancyBboxPatch, Rectangle
-
-    layer = _layers(d)
-    columns: dict[int, list[str]] = {}
-    for name in d.blocks:
-        columns.setdefault(layer[name], []).append(name)
-    pos = {}
-    for col, names in columns.items():
-        for row, name in enumerate(names):
-            pos[name] = (col * 3.2, -row * 1.6 - 0.8 * (col % 2))
-    n_cols, n_rows = len(columns), max(len(v) for v in columns.values())
-    fig, ax = plt.subplots(figsize=(max(6, 2.6 * n_cols), max(3, 1.5 * n_rows)), dpi=110)
-    w, h = 2.2, 0.95
-    for name, (x, y) in pos.items():
-        block = d.blocks[name]
-        color = "#e8f0fe" if block.sampling is None else "#fdeede"
-        if name in d.disabled:
-            color = "#dddddd"
-        ax.add_patch(FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.05",
-                                    fc=color, ec="#333333", lw=1))
-        ax.text(x, y, _label(d, name), ha="center", va="center", fontsize=7)
-    for a, b, text in _edges(d):
-        (x0, y0), (x1, y1) = pos[a], pos[b]
-        back = x1 <= x0
-        style = "arc3,rad=0.35" if back else "arc3,rad=0.05"
-        ax.annotate("", xy=(x1 - w / 2, y1), xytext=(x0 + w / 2, y0),
-                    arrowprops=dict(arrowstyle="->", lw=0.8, color="#555555",
-                                    connectionstyle=style))
-        ax.text((x0 + x1) / 2 + (0 if not back else 0.4), (y0 + y1) / 2 + 0.12, text,
-                fontsize=5.5, color="#444444", ha="center")
+def _groups(d) -> dict[str, list[str]]:
     groups: dict[str, list[str]] = {}
     for name in d.blocks:
         prefix = name.rpartition(".")[0]
         if prefix:
             groups.setdefault(prefix, []).append(name)
-    for prefix, names in groups.items():
-        xs = [pos[n][0] for n in names]
-        ys = [pos[n][1] for n in names]
-        ax.add_patch(Rectangle((min(xs) - w / 2 - 0.2, min(ys) - h / 2 - 0.25),
-                               max(xs) - min(xs) + w + 0.4, max(ys) - min(ys) + h + 0.6,
-                               fill=False, ls="--", ec="#3366aa"))
-        ax.text(min(xs) - w / 2 - 0.1, max(ys) + h / 2 + 0.15, prefix, fontsize=7,
-                color="#3366aa")
-    ax.set_title(f"{Path(d.path).name}{' (' + d.variant + ')' if d.variant else ''}",
-                 fontsize=9)
-    xs = [x for x, _ in pos.values()]
-    ys = [y for _, y in pos.values()]
-    back = [abs(pos[a][0] - pos[b][0]) for a, b, _ in _edges(d) if pos[b][0] <= pos[a][0]]
-    lift = 0.25 * max(back, default=0.0)  # room for the arcs of the loops closing backwards
-    ax.set_xlim(min(xs) - w, max(xs) + w)
-    ax.set_ylim(min(ys) - h - lift, max(ys) + h + lift)
-    ax.set_aspect("equal", adjustable="box")
+    return groups
+
+
+def _color(d, name: str) -> str:
+    if name in d.disabled:
+        return "#dddddd"
+    return "#e8f0fe" if d.blocks[name].sampling is None else "#fdeede"
+
+
+def draw_layered(d):
+    """The matplotlib figure of ``d`` in the layered layout (1 data unit = 1 point)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    boxes, links = _boxes_and_links(d)
+    width, height = layout(boxes, links)
+    margin, top = 24.0, 3 * LINE
+    fig = plt.figure(figsize=((width + 2 * margin) / 72, (height + top + 2 * margin) / 72),
+                     dpi=110)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_xlim(-margin, width + margin)
+    ax.set_ylim(-height - margin, top + margin)
     ax.axis("off")
-    fig.tight_layout()
+    for prefix, names in _groups(d).items():
+        x0 = min(boxes[n].x for n in names) - 8
+        y0 = min(boxes[n].y for n in names) - 8
+        x1 = max(boxes[n].x + boxes[n].width for n in names) + 8
+        y1 = max(boxes[n].y + boxes[n].height for n in names) + 8
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", ec="#3366aa"))
+        ax.text(x0, y1 + 2, prefix, fontsize=7, color="#3366aa", va="bottom")
+    for name, box in boxes.items():
+        ax.add_patch(Rectangle((box.x, box.y), box.width, box.height, fc=_color(d, name),
+                               ec="#333333", lw=1))
+        ax.text(box.x + box.width / 2, box.y + box.height - 3, "\n".join(box.title),
+                fontsize=7, ha="center", va="top", linespacing=1.1)
+        for side, ports in (("in", box.inputs), ("out", box.outputs)):
+            for port in ports:
+                x, y = box.port(port, side)
+                ax.text(x + (3 if side == "in" else -3), y, port, fontsize=6, va="center",
+                        ha="left" if side == "in" else "right", color="#333333")
+    for ln in links:
+        xs, ys = zip(*ln.points)
+        ax.plot(xs, ys, color="#555555" if not ln.feedback else "#7a4b00", lw=0.8)
+        ax.annotate("", xy=ln.points[-1], xytext=(ln.points[-1][0] - 4, ln.points[-1][1]),
+                    arrowprops=dict(arrowstyle="->", lw=0.8, color="#555555"))
+        if ln.label:
+            x, y = ln.points[-1]
+            ax.text(x - 5, y + 1, ln.label, fontsize=5.5, ha="right", va="bottom",
+                    color="#444444")
+    ax.text(-margin + 4, top + margin - 4, f"{Path(d.path).name}"
+            f"{' (' + d.variant + ')' if d.variant else ''}", fontsize=9, va="top")
+    return fig
+
+
+def _matplotlib(d, output: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = draw_layered(d)
     fig.savefig(output)
     plt.close(fig)
 
