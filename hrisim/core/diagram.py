@@ -14,16 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .block import ParamError
+from .block import ParamError, TableSource
 from .errors import DiagramError, Problem, did_you_mean
+from .events import read_events
 from .graph import Graph, check
 from .loader import Loaded, inner_output, parse_override, read_diagram
-from .plotting import check_plots
+from .plotting import check_plots, plotted_signals
 from .settings import SolverSettings
-from .simulate import Event, Run
+from .simulate import Run
 from .system import System
 from .trust import Trust, UntrustedCode, decide
-from .units import UnitError, parse
 from .wiring import parse_signal
 from .yamlio import line_of
 
@@ -32,10 +32,12 @@ COMPILED_FALLBACK = {"cvodes": "scipy", "casadi-rk4": "rk4"}
 
 
 def structure_key(loaded: Loaded, graph: Graph) -> str:
-    """A hash of everything that shapes the compiled function (not tunable values)."""
+    """A hash of everything that shapes the compiled function (not tunable values, nor the
+    seeds of table sources: their tables are drawn when a run starts)."""
     parts = []
     for name, block in loaded.blocks.items():
-        structural = {k: v for k, v in block.p.items() if block.params[k].kind != "array"}
+        structural = {k: v for k, v in block.p.items() if block.params[k].kind != "array"
+                      and not (k == "seed" and isinstance(block, TableSource))}
         shapes = {k: list(np.shape(v)) for k, v in block.tunables().items()}
         parts.append([name, type(block).__module__, block.type_name, repr(structural), shapes,
                       block.in_size, block.out_size, block.d.x0.size, block.d.z0.size])
@@ -61,7 +63,10 @@ class Diagram:
         data = loaded.data
         try:
             self.settings = SolverSettings.from_mapping(
-                loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None))
+                loaded.solver, str(self.path), getattr(data.get("solver"), "lines", None),
+                loaded.solver_places)
+            problems += self.settings.budget_problems(str(self.path), self._t_end_line(),
+                                                      self._periods())
         except DiagramError as exc:
             problems += exc.problems
         try:
@@ -86,6 +91,8 @@ class Diagram:
             _CACHE[key] = System(graph, set(), loaded.places)
         self.system = _CACHE[key]
         self.disabled = set(loaded.disabled)
+        self.system.blocks, self.system.disabled = self.blocks, self.disabled
+        self._events = read_events(self)
         self._start_blocks()
 
     def _start_blocks(self) -> None:
@@ -116,6 +123,12 @@ class Diagram:
             raise KeyError(f"no signal '{key}'; {did_you_mean(key, names)}")
         return end.block, end.port
 
+    def _t_end_line(self):
+        return line_of(self.loaded.data.get("solver") or {}, "t_end")
+
+    def _periods(self) -> list[float]:
+        return [b.sampling.period for b in self.blocks.values() if b.sampling is not None]
+
     def left_out(self, text) -> bool:
         """Whether signal ``text`` belongs to a block that was not built (it failed, already
         reported, or runs code not trusted), also through a subsystem's exported port."""
@@ -132,6 +145,8 @@ class Diagram:
             if self.left_out(text):
                 continue
             try:
+                if parse_signal(str(text)).index is not None:
+                    raise ValueError(f"'{text}': a log records whole outputs, not elements")
                 block, port = self.resolve_signal(str(text))
                 out.append(f"{block}.{port}")
             except (KeyError, ValueError) as exc:
@@ -150,46 +165,6 @@ class Diagram:
         return {n: b.p["seed"] for n, b in self.blocks.items() if "seed" in b.p}
 
     # -- running -------------------------------------------------------------------------------
-    def _events(self) -> list[Event]:
-        out, problems = [], []
-        file = str(self.path)
-        for i, spec in enumerate(self.events):
-            line = line_of(self.events, i)
-            try:
-                out.append(self._event(spec))
-            except (KeyError, ValueError, UnitError) as exc:
-                problems.append(Problem(file, line, "events", str(exc.args[0]),
-                                        "write {signal: robot.x[1], rising: 0.8, action: stop}"))
-        if problems:
-            raise DiagramError(problems)
-        return out
-
-    def _event(self, spec: dict) -> Event:
-        unknown = set(spec) - {"signal", "rising", "falling", "crossing", "action", "name"}
-        if unknown:
-            raise KeyError(f"unknown event key '{sorted(unknown)[0]}'")
-        end = parse_signal(spec["signal"])
-        block, port = self.resolve_signal(f"{end.block}.{end.port}")
-        slot = self.system.y.slots[(block, port)]
-        index = slot.start + (end.indices(slot.size)[0] if end.index else 0)
-        kinds = [k for k in ("rising", "falling", "crossing") if k in spec]
-        if len(kinds) != 1:
-            raise ValueError("an event needs exactly one of rising, falling, crossing")
-        direction = {"rising": 1, "falling": -1, "crossing": 0}[kinds[0]]
-        action = spec.get("action", "stop")
-        sets = []
-        if isinstance(action, dict):
-            for key, value in (action.get("set") or {}).items():
-                name, _, param = key.rpartition(".")
-                sl = self.system.p.slots.get((name, param))
-                if sl is None:
-                    raise KeyError(f"'{key}' is not a tunable parameter")
-                sets.append((sl.slice, np.asarray(parse(value), dtype=float).reshape(-1)))
-        elif action != "stop":
-            raise ValueError(f"unknown event action '{action}'")
-        return Event(spec.get("name", spec["signal"]), index, float(parse(spec[kinds[0]])),
-                     direction, action == "stop", sets)
-
     def simulate(self, t_end=None, method=None, step=None, log=None, progress=None,
                  settings: SolverSettings | None = None):
         """Run the diagram; returns a :class:`~hrisim.core.results.Result`.
@@ -198,13 +173,21 @@ class Diagram:
         """
         from .results import Result
 
+        run, names, s = self.prepare(t_end, method, step, log, progress, settings)
+        return Result(self, run.run(), names, s)
+
+    def prepare(self, t_end=None, method=None, step=None, log=None, progress=None,
+                settings: SolverSettings | None = None) -> tuple[Run, list[str], SolverSettings]:
+        """The run that :meth:`simulate` would do, not yet run (its noise tables drawn), with
+        the logged names and the settings: what a batch of runs of one structure is made of."""
         s = SolverSettings(**vars(settings or self.settings))
-        if t_end is not None:
-            s.t_end = float(parse(t_end, "s"))
-        if method is not None:
-            s = SolverSettings.from_mapping({**vars(s), "method": method})
-        if step is not None:
-            s.step = float(parse(step, "s"))
+        chosen = {k: v for k, v in (("t_end", t_end), ("method", method), ("step", step))
+                  if v is not None}
+        if chosen:
+            s = SolverSettings.from_mapping({**vars(s), **chosen}, "<command line>")
+        budget = s.budget_problems(str(self.path), self._t_end_line(), self._periods())
+        if budget:
+            raise DiagramError(budget)
         python_blocks = [n for n in self.system.opaque if n not in self.disabled]
         if method is None and settings is None and python_blocks and \
                 s.method in COMPILED_FALLBACK:
@@ -219,14 +202,13 @@ class Diagram:
         elif log:
             names = self._signals(log, "--log")
         else:  # the diagram's log, and whatever its plots draw
-            plotted = [n for spec in self.plots for n in spec.get("signals", [])]
+            plotted = [f"{end.block}.{end.port}" for end in plotted_signals(self.plots)]
             names = list(dict.fromkeys(self.log + self._signals(plotted, "plots")))
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
         keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
-        run = Run(self.system, s, self.system.p0(), self._events(), progress, keys)
-        trace = run.run()
-        return Result(self, trace, names, s)
+        return Run(self.system, s, self.system.p0(), list(self._events), progress, keys), \
+            names, s
 
 
 def load(path: str | Path, variant: str | None = None, set: dict | list | None = None,
