@@ -62,11 +62,19 @@ class TypedGroup:
         Where the group's elements sit in the exchanged vector, in the FMU's order.
     names : list of str
         The name of each element, for errors.
+    continuous : bool
+        Whether the variables have continuous variability (else discrete: Model Exchange
+        sets them only at events).
     """
 
-    def __init__(self, type_name, fmi_type: FmiType, references, positions, names):
-        self.type_name, self.type = type_name, fmi_type
+    def __init__(self, type_name, fmi_type: FmiType, references, positions, names,
+                 continuous=True):
+        self.type_name, self.type, self.continuous = type_name, fmi_type, continuous
         self.positions = np.asarray(positions, dtype=np.intp)
+        first = int(self.positions[0]) if len(self.positions) else 0
+        self.span = slice(first, first + len(self.positions))  # where they sit, if in a row
+        if not np.array_equal(self.positions, np.arange(first, self.span.stop)):
+            self.span = self.positions
         self.names = names
         self.n_refs, self.n_values = len(references), len(self.positions)
         self.refs = (ctypes.c_uint * max(self.n_refs, 1))(*references)
@@ -77,37 +85,58 @@ class TypedGroup:
             info = np.iinfo(fmi_type.dtype)
             self.bounds = (float(info.min), float(info.max))
 
-    def store(self, values: np.ndarray) -> None:
-        """Convert ``values`` (the whole exchanged vector) into the buffer."""
-        mine = values[self.positions]
+    def convert(self, values: np.ndarray) -> np.ndarray:
+        """The group's elements of ``values`` (the whole exchanged vector) in its type."""
+        mine = values[self.span]
         if self.type.kind == "float":
-            self.buffer[:self.n_values] = mine
-        elif self.type.kind == "bool":
-            self.buffer[:self.n_values] = mine > 0.5
-        else:
-            whole = np.rint(mine)
-            low, high = self.bounds
-            bad = ~((whole >= low) & (whole <= high))  # also catches NaN
-            if bad.any():
-                k = int(np.argmax(bad))
-                raise SimulationError(f"input '{self.names[k]}' = {mine[k]!r} cannot be passed "
-                                      f"as {self.type_name}: its range is {low:.0f} .. "
-                                      f"{high:.0f}")
-            self.buffer[:self.n_values] = whole
+            return mine.astype(self.type.dtype, copy=False)
+        if self.type.kind == "bool":
+            return mine > 0.5
+        whole = np.rint(mine)
+        low, high = self.bounds
+        bad = ~((whole >= low) & (whole <= high))  # also catches NaN
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise SimulationError(f"input '{self.names[k]}' = {float(mine[k])!r} cannot be "
+                                  f"passed as {self.type_name}: its range is {low:.0f} .. "
+                                  f"{high:.0f}")
+        return whole
+
+    def share(self, values: np.ndarray) -> None:
+        """Use ``values`` itself as the buffer where it can (float64 elements in a row), so
+        that :meth:`store` has nothing to do."""
+        if self.type.dtype is np.float64 and isinstance(self.span, slice) and self.n_values:
+            self.buffer = values[self.span]
+            self.pointer = self.buffer.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+            self.shared = True
+
+    shared = False
+
+    def store(self, values: np.ndarray) -> None:
+        """Convert ``values`` into the buffer."""
+        if not self.shared:
+            self.buffer[:self.n_values] = self.convert(values)
+
+    def differs(self, values: np.ndarray) -> bool:
+        """Whether ``values`` converted differ from the buffer."""
+        return not np.array_equal(self.buffer[:self.n_values], self.convert(values))
 
     def load(self, values: np.ndarray) -> None:
         """Copy the buffer, as floats, into its places in ``values``."""
-        values[self.positions] = self.buffer[:self.n_values]
+        values[self.span] = self.buffer[:self.n_values]
 
 
 def typed_groups(variables, sizes, types: dict[str, FmiType]) -> list[TypedGroup]:
-    """``variables`` (with ``sizes`` elements each, laid out one after the other) by type."""
-    by_type: dict[str, tuple[list, list, list]] = {}
+    """``variables`` (with ``sizes`` elements each, laid out one after the other) by type
+    and by variability (continuous or not)."""
+    by_type: dict[tuple[str, bool], tuple[list, list, list]] = {}
     start = 0
     for v, size in zip(variables, sizes):
-        refs, positions, names = by_type.setdefault(v.type, ([], [], []))
+        key = (v.type, v.variability == "continuous")
+        refs, positions, names = by_type.setdefault(key, ([], [], []))
         refs.append(v.valueReference)
         positions.extend(range(start, start + size))
         names.extend([v.name] if size == 1 else [f"{v.name}[{i + 1}]" for i in range(size)])
         start += size
-    return [TypedGroup(name, types[name], *members) for name, members in by_type.items()]
+    return [TypedGroup(name, types[name], *members, continuous=continuous)
+            for (name, continuous), members in by_type.items()]

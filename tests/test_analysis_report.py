@@ -130,7 +130,9 @@ def test_analyze_at_another_configuration(tmp_path):
                       "--at", "robot.q0=[-40, -10, 30] deg",
                       "--at", "pd.q_design=[-60, -30, 20] deg",  # keep the design at q_i
                       "--no-simulation", "--out", str(tmp_path)])
-    joint = json.loads((tmp_path / "analysis.json").read_text())["sections"]["joint"]
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    assert data["linearization"]["operating_point"]["how"] == "at"
+    joint = data["sections"]["joint"]
     case = joint["numbers"]["without_friction"]
     np.testing.assert_allclose(case["q_rad"], np.deg2rad([-40, -10, 30]), atol=1e-9)
     assert case["A_minus_closed_form_max"] < 1e-8
@@ -205,3 +207,43 @@ def test_observer_noise_analytic_against_simulation(collision):
     assert 0 < trade["best_K_I"] and best is not None and (ten is None or best <= ten)
     for name in ("observer_bode.png", "observer_tradeoff.png"):
         assert (out / name).stat().st_size > 0
+
+
+# -- analyze: sampled loops and driven references --------------------------------------------
+def test_analyze_sampled_impedance_at_its_fixed_point(tmp_path, capfd):
+    _invoke(analyze, [str(DIAGRAMS / "cartesian_impedance_sampled.yaml"), "--variant", "500",
+                      "--equilibrium", "--no-simulation", "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    lin = data["linearization"]
+    assert lin["dt"] == 0.002 and lin["operating_point"]["how"] == "equilibrium"
+    assert lin["operating_point"]["xdot_norm"] < 1e-8
+    z_abs = np.array([p["z_abs"] for p in lin["poles"]])
+    # inside the unit circle but the self-motion's z = 1 (the open-loop arm had s = +7.3, ...)
+    assert np.sum(np.abs(z_abs - 1) < 1e-9) == 1 and np.all(z_abs[np.abs(z_abs - 1) >= 1e-9] < 1)
+    assert not lin["stable"]
+    numbers = data["sections"]["linearization"]["numbers"]
+    assert numbers["noise_at_mean"] == ["sensor"] and numbers["rates"] == {
+        "zoh": {"period_s": 0.002, "offset_s": 0.0}}
+    margins = data["margins"]["robot.tau"]
+    assert margins["continuous"]["channels"].keys() == margins["channels"].keys()
+    md = (tmp_path / "report.md").read_text()
+    assert "enter at their mean" in md and "taken as wires" in md
+    assert (tmp_path / "loop_bode.png").stat().st_size > 0
+    out, err = capfd.readouterr()
+    assert "NaN" not in out + err and "CasADi" not in out + err
+
+
+def test_analyze_refuses_at_time_with_state_events(tmp_path):
+    braking = Path(__file__).resolve().parent / "diagrams" / "braking.yaml"
+    result = CliRunner().invoke(analyze, [str(braking), "--at-time", "0.5",
+                                          "--no-simulation", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1 and "state events" in result.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_analyze_names_a_loop_port_that_does_not_exist(tmp_path):
+    result = CliRunner().invoke(analyze, [str(DIAGRAMS / "joint_pd.yaml"), "--loop",
+                                          "robot.tauu", "--no-simulation", "--out",
+                                          str(tmp_path / "o")])
+    assert result.exit_code == 2 and "did you mean 'robot.tau'" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "o").exists()

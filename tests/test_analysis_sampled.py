@@ -42,11 +42,13 @@ def _write(tmp_path, text, name="d.yaml"):
     return path
 
 
+@pytest.mark.parametrize("integrator", ["rk4", "cvodes"])
 @pytest.mark.parametrize("period", [1e-3, 2e-3, 0.05])
-def test_hold_and_first_order_plant_against_c2d_and_closed_form(tmp_path, period):
+def test_hold_and_first_order_plant_against_c2d_and_closed_form(tmp_path, period, integrator):
     path = _write(tmp_path, SAMPLED_FIRST_ORDER)
     d = load(path, None, {"zoh.period": period})
-    lin = linearize(d, ["zoh.in"], ["plant.out", "zoh.out"], substep=period / 400)
+    lin = linearize(d, ["zoh.in"], ["plant.out", "zoh.out"], substep=period / 400,
+                    integrator=integrator)
     assert lin.dt == pytest.approx(period, abs=0) and lin.ss.dt == period
     discrete = control.c2d(control.ss(-A_PLANT, B_PLANT, 1, 0), period, "zoh")
     Ad, Bd = np.asarray(discrete.A), np.asarray(discrete.B)
@@ -127,6 +129,13 @@ def _one_period(v, q_des_tcp):
     assert res.time[0] == 0 and res.time[-1] == pytest.approx(2e-3)
     # x at the end of the period; z held over it = zoh.out after the update at t = 0
     return np.r_[res["robot.q"][-1], res["robot.qdot"][-1], res["zoh.out"][0]]
+
+
+def test_sampled_impedance_rk4_and_cvodes_sensitivities_agree(impedance_500):
+    d, lin = impedance_500
+    other = linearize(d, ["robot.tau_ext"], ["robot.q"], at=lin.point, integrator="cvodes")
+    np.testing.assert_allclose(np.asarray(other.ss.A), np.asarray(lin.ss.A), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(other.ss.B), np.asarray(lin.ss.B), atol=1e-9)
 
 
 def test_sampled_impedance_A_against_finite_differences_of_a_simulated_period(impedance_500):
@@ -239,3 +248,39 @@ connections:
     assert ours["gain_crossover_rad_s"] == pytest.approx(wgc, rel=1e-9)
     assert ours["phase_crossover_rad_s"] == pytest.approx(wpc, rel=1e-9)
     assert wpc == pytest.approx(np.sqrt(2.0)) and gm == pytest.approx(6.0 / gain)
+
+
+def test_a_sampled_loop_crossing_minus_180_at_the_nyquist_frequency_has_that_gain_margin():
+    period, gain = 0.1, 5.0
+    L = control.c2d(control.tf([gain], [1, 1]), period, "zoh")  # phase -180 at z = -1 only
+    ours = margins(L)
+    at_nyquist = float(np.real(L(-1.0)))
+    assert at_nyquist < 0
+    assert ours["phase_crossover_rad_s"] == pytest.approx(np.pi / period)
+    assert ours["gain_margin_db"] == pytest.approx(-20 * np.log10(-at_nyquist), rel=1e-12)
+    a = np.exp(-period)  # L(z) = K (1 - a) / (z - a): the gain margin is (1 + a) / (K (1 - a))
+    assert ours["gain_margin_db"] == pytest.approx(20 * np.log10((1 + a) / (gain * (1 - a))),
+                                                   rel=1e-12)
+
+
+@pytest.mark.parametrize("name, variant", [("joint_pd", "tuned"), ("joint_pd_sampled", "500")])
+def test_at_time_is_the_point_the_simulation_reaches(name, variant):
+    d = load(DIAGRAMS / f"{name}.yaml", variant)
+    lin = linearize(d, ["robot.tau_ext"], ["robot.q"], at=0.5)
+    point = lin.point
+    assert point.how == "time" and point.t == 0.5 and not point.is_equilibrium
+    res = d.simulate(t_end=0.5, method="rk4", step=1e-4, log=["robot.q", "robot.qdot"])
+    np.testing.assert_allclose(point.x, np.r_[res["robot.q"][-1], res["robot.qdot"][-1]],
+                               atol=1e-6)
+    assert point.xdot_norm > 0.01
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.7071, 1.0, 3.0])
+def test_mode_bandwidth_is_the_minus_3db_frequency_of_the_second_order_lag(zeta):
+    from hrisim.analysis.loops import bandwidth, mode_bandwidth
+
+    omega = 7.0
+    lag = control.ss(control.tf([omega**2], [1, 2 * zeta * omega, omega**2]))
+    assert mode_bandwidth(omega, zeta) == pytest.approx(bandwidth(lag), rel=1e-10)
+    # control.bandwidth solves only to about 1e-3 (relative): a sanity check of the definition
+    assert mode_bandwidth(omega, zeta) == pytest.approx(control.bandwidth(lag), rel=3e-3)

@@ -10,7 +10,8 @@ import numpy as np
 
 from hrisim.core.outputs import output_path
 
-__all__ = ["Context", "Section", "fmt", "matrix_text", "state_indices"]
+__all__ = ["Context", "Section", "equilibrium_text", "fmt", "matrix_text", "state_indices",
+           "verdict"]
 
 
 def fmt(value, digits: int = 4) -> str:
@@ -21,6 +22,17 @@ def fmt(value, digits: int = 4) -> str:
     if not np.isfinite(value):
         return "never" if value == np.inf else str(value)
     return f"{value:.{digits}g}"
+
+
+def verdict(difference: float, tolerance: float = 1e-6) -> str:
+    """How a measured difference reads: "they agree" or "they do NOT agree"."""
+    return "they agree" if difference <= tolerance else "they do NOT agree"
+
+
+def equilibrium_text(op) -> str:
+    """|xdot| at an operating point and whether that is an equilibrium."""
+    return (f"|xdot| = {fmt(op.xdot_norm, 3)}, "
+            + ("an equilibrium" if op.is_equilibrium else "NOT an equilibrium"))
 
 
 def matrix_text(A, digits: int = 4) -> str:
@@ -126,16 +138,21 @@ class Context:
 
         The closed forms of the sections are continuous: a sampled diagram is linearised here
         with its holds taken as wires (its continuous design), and the notes say so."""
-        from hrisim.core.linearize import linearize
+        from hrisim.core.linearize import LinearizationError, linearize
 
-        sampled = bool(diagram.system.z.size)
-        lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
-                        holds="continuous" if sampled else "sampled")
-        notes = list(lin.point.notes)
-        if sampled:
-            notes.append("the diagram's zero-order holds are taken as wires here: this is the "
-                         "continuous design; the sampled loop is in 'The linearised diagram'")
-        return lin.ss, lin.point, notes
+        if not diagram.system.z.size:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium)
+            return lin.ss, lin.point, list(lin.point.notes)
+        try:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium,
+                            holds="continuous")
+            note = ("the diagram's zero-order holds are taken as wires here: this is the "
+                    "continuous design; the sampled loop is in 'The linearised diagram'")
+        except LinearizationError as exc:
+            lin = linearize(diagram, inputs, outputs, equilibrium=equilibrium, holds="frozen")
+            note = (f"the discrete states are held at their initial values here ({exc}); "
+                    "the sampled model is in 'The linearised diagram'")
+        return lin.ss, lin.point, list(lin.point.notes) + [note]
 
     def linearize_at_rest(self, diagram, inputs, outputs):
         """Linearise at the initial state; if that is not an equilibrium, at the equilibrium

@@ -15,7 +15,7 @@ from .block import Block, ParamError, PortError, check_declaration
 from .errors import DiagramError, Problem, did_you_mean
 from .registry import block_types, import_module, resolve
 from .sections import shaped
-from .trust import Trust, block_code, decide, module_code
+from .trust import COMMAND_LINE, Trust, block_code, decide, module_code
 from .wiring import Endpoint, parse_connection, parse_signal
 from .yamlio import LineDict, YamlInputError, line_of, load_yaml, load_yaml_text
 
@@ -32,7 +32,6 @@ TOP_KEYS = {
     "events": "state events (threshold crossings)",
     "variants": "named parameter sets",
 }
-COMMAND_LINE = "<command line>"
 MAX_SUBSYSTEM_DEPTH = 16
 
 
@@ -87,9 +86,9 @@ class _Reader:
         self.trust = trust
         self.refused: dict[str, list[str]] = {}  # file -> imports refused for want of trust
 
-    def consent(self, file, line, where, code: str | None) -> bool:
-        """Whether ``code`` named at ``file:line`` may run; a refusal is recorded."""
-        refusal = self.trust.refusal(file, line, where, code)
+    def consent(self, places, where, code: str | None) -> bool:
+        """Whether ``code`` shaped at ``places`` (file, line) may run; a refusal is recorded."""
+        refusal = self.trust.refusal(places, where, code)
         if refusal is not None:
             self.out.untrusted.append(refusal)
         return refusal is None
@@ -139,8 +138,8 @@ class _Reader:
                 self.problem(file, line_of(data, key), key, f"unknown key '{key}'",
                              did_you_mean(key, TOP_KEYS))
         for i, module in enumerate(data.get("imports", []) or []):
-            if not self.consent(file, line_of(data["imports"], i) or line_of(data, "imports"),
-                                "imports", module_code(module)):
+            line = line_of(data["imports"], i) or line_of(data, "imports")
+            if not self.consent([(file, line)], "imports", module_code(module)):
                 self.refused.setdefault(file, []).append(module)
                 continue
             try:
@@ -149,7 +148,7 @@ class _Reader:
                 self.problem(file, line_of(data, "imports"), "imports",
                              f"cannot import '{module}': {exc}",
                              "put the module next to the diagram or on PYTHONPATH")
-        settings = self._settings(path, data, overrides, variant)
+        settings = self._settings(path, data, overrides, variant, place)
         blocks = data.get("blocks") or {}
         for name, spec in blocks.items():
             self._block(path, prefix, name, spec, settings.get(name, {}), line_of(blocks, name))
@@ -193,7 +192,9 @@ class _Reader:
         return data
 
     # -- parameters, variants and --set, grouped by block -----------------------------------
-    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None) -> dict:
+    def _settings(self, path: Path, data: dict, overrides: dict, variant: str | None,
+                  place: tuple[str, int | None]) -> dict:
+        """``overrides`` come from ``place``: the command line, or a Subsystem block."""
         file = str(path)
         grouped: dict[str, dict] = {}
 
@@ -235,7 +236,7 @@ class _Reader:
         places = overrides.get("__places__", {})
         for key, value in overrides.items():
             if not key.startswith("__"):
-                put(key, value, places.get(key, (COMMAND_LINE, None)))
+                put(key, value, places.get(key, place))
         solver = grouped.pop("solver", {})
         solver.pop("__where__", None)
         self.out.solver_places.update(solver.pop("__lines__", {}))
@@ -296,7 +297,7 @@ class _Reader:
             self.out.subsystems.add(full)
             self._subsystem(path, full, values, lines, line)
             return
-        if not self.consent(file, line_of(spec, "type"), full,
+        if not self.consent([(file, line_of(spec, "type")), *lines.values()], full,
                             block_code(str(spec["type"]), values, block_types(),
                                        self.refused.get(file, []))):
             return
