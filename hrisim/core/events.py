@@ -70,7 +70,7 @@ def _event(diagram, spec: dict) -> Event:
         raise _Bad("name", "the event's name must be a text", "e.g. name: touchdown")
     action = spec.get("action", "stop")
     sets = _sets(diagram, action) if action != "stop" else []
-    return Event(name, index, float(level), {"rising": 1, "falling": -1, "crossing": 0}
+    return Event(name, index, level.item(), {"rising": 1, "falling": -1, "crossing": 0}
                  [kinds[0]], action == "stop", sets)
 
 

@@ -130,7 +130,7 @@ def draw_plots(result, out_dir: Path) -> list[Path]:
                 label = f"{end.block}.{end.port}[{k}]" if values.shape[1] > 1 else name
                 ax.plot(result.time, values[:, k] * scale, label=label, linewidth=1.2)
         for level in spec.get("hlines", []) or []:
-            ax.axhline(float(parse(level)) * scale, color="k", linestyle="--", linewidth=0.8)
+            ax.axhline(parse(level).item() * scale, color="k", linestyle="--", linewidth=0.8)
         ax.set_title(spec.get("title", ""))
         ax.set_xlabel("time (s)")
         ax.set_ylabel(spec.get("ylabel", ""))

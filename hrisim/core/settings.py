@@ -95,6 +95,6 @@ def _value(key: str, value, names: list[str]):
         raise ValueError(str(exc), "give a positive number (with a unit, e.g. 1 ms)") from None
     if number.size != 1:
         raise ValueError(f"{key} must be one number, not {number.size}", "give one number")
-    if not float(number) > 0:
+    if not number.item() > 0:
         raise ValueError(f"{key} must be > 0", "give a positive number")
-    return float(number)
+    return number.item()
