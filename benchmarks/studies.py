@@ -61,7 +61,7 @@ def main() -> None:
             ("loop of simulate, one diagram reseeded", _loop(n, t_end, False)),
             ("study, point by point", _study(n, t_end, PointByPoint())),
             ("study, batched in one process", _study(n, t_end, Batched())),
-            ("study, process pool of 2 (batched)", _study(n, t_end, ProcessPool(2)))]
+            ("study, process pool of 2", _study(n, t_end, ProcessPool(2)))]
     base = rows[0][1]
     print(f"{n} seeds of {DIAGRAM.name}, t_end {t_end:g} s:")
     for name, wall in rows:
