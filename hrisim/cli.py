@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import sys
 import time
 from pathlib import Path
@@ -42,6 +43,19 @@ set_option = click.option("--set", "sets", multiple=True, metavar="BLOCK.PARAM=V
 class _Commands(click.Group):
     """The ``hrisim`` group: a diagram that would run untrusted code exits 3 from any
     command, with what would run, where it is named and how to trust it."""
+
+    def format_commands(self, ctx, formatter):
+        """The command list with each command's first paragraph in full (wrapped, never cut
+        short with '...')."""
+        rows = []
+        for name in self.list_commands(ctx):
+            command = self.get_command(ctx, name)
+            if not command.hidden:
+                text = command.short_help or inspect.cleandoc(command.help or "")
+                rows.append((name, " ".join(text.split("\n\n")[0].split())))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
 
     def invoke(self, ctx):
         try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from conftest import diagram, hrisim_cli
 
@@ -25,14 +27,16 @@ def test_blocks_shows_one_type():
     assert result.exit_code == 0
     out = result.stdout
     assert out.startswith("Gain: ")
-    assert "Inputs: ``in``" in out and "Outputs: ``out``" in out
-    assert "  k = (required)" in out
+    assert "Inputs: in" in out and "Outputs: out" in out  # plain text, no RST markup
+    assert re.search(r"^  k +- +\(required\) ", out, re.MULTILINE)
     assert "symbolic: yes" in out
 
 
 def test_blocks_shows_units_and_defaults():
     out = hrisim_cli("blocks", "ZeroOrderHold").stdout
-    assert "period [s] = " in out and "offset [s] = " in out
+    rows = {line.split()[0]: line.split()[1:3] for line in out.split("parameters:")[1]
+            .splitlines()[3:] if line.startswith("  ")}
+    assert rows["period"][0] == "s" and rows["offset"] == ["s", "0.0"]
 
 
 def test_blocks_of_an_unknown_type():

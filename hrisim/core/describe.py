@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import inspect
+import re
 
 import numpy as np
 
-from .block import REQUIRED, TableSource
+from .block import REQUIRED, ParamError, PortError, TableSource
 from .registry import block_types
 
 
@@ -27,16 +28,61 @@ def list_block_types() -> str:
     return "\n".join(lines)
 
 
+def _plain(text: str) -> str:
+    """A docstring without reStructuredText markup: ``x`` and :role:`x` read as x."""
+    text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", text)
+    text = re.sub(r"::$", ":", text, flags=re.MULTILINE)
+    return re.sub(r"``([^`]+)``", r"\1", text)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+
+    def line(cells):
+        return ("  " + "  ".join(c.ljust(w) for c, w in zip(cells, widths))).rstrip()
+
+    return [line(header), line(["-" * w for w in widths])] + [line(r) for r in rows]
+
+
+def _example_ports(cls):
+    """The ports of an instance built from the defaults (a required parameter set to 1, and
+    if that is not enough, one optional array parameter too), or None when the ports need
+    parameters that cannot be guessed."""
+    required = {k: 1 for k, spec in cls.params.items() if spec.default is REQUIRED}
+    optional = [k for k, spec in cls.params.items() if spec.default is None and
+                spec.kind == "array"]
+    for extra in [{}] + [{k: 1} for k in optional]:
+        try:
+            block = cls("example", {**required, **extra})
+        except (ParamError, PortError, ValueError, TypeError, KeyError):
+            continue
+        return block.d.inputs, block.d.outputs
+    return None
+
+
+def _port_rows(kind: str, ports: dict) -> list[list[str]]:
+    return [[kind, name, "inherited" if spec.size is None else str(spec.size), spec.unit or "-",
+             "-" if spec.default is None else _default(spec.default), spec.doc]
+            for name, spec in ports.items()]
+
+
 def describe_block_type(cls) -> str:
-    """Docstring, parameters with defaults and units, for ``hrisim blocks NAME``."""
-    lines = [f"{cls.type_name}: {cls.summary}", "", inspect.cleandoc(cls.__doc__ or ""), "",
-             "parameters:"]
-    for key, spec in cls.params.items():
-        unit = f" [{spec.unit}]" if spec.unit else ""
-        choices = f" one of {', '.join(spec.choices)}" if spec.choices else ""
-        lines.append(f"  {key}{unit} = {_default(spec.default)}  ({spec.kind}{choices}) "
-                     f"{spec.doc}")
-    lines.append(f"symbolic: {'yes' if cls.symbolic else 'no (evaluated numerically)'}")
+    """Summary, description, a table of ports (size, unit, default) and one of parameters,
+    for ``hrisim blocks NAME``."""
+    lines = [f"{cls.type_name}: {cls.summary}", "", _plain(inspect.cleandoc(cls.__doc__ or "")),
+             "", "ports (sizes with the default parameters):"]
+    ports = _example_ports(cls)
+    if ports is None:
+        lines.append("  set by the parameters; see the description above")
+    else:
+        lines += _table(["", "port", "size", "unit", "default", "description"],
+                        _port_rows("in", ports[0]) + _port_rows("out", ports[1]))
+    lines += ["", "parameters:"]
+    lines += _table(["name", "unit", "default", "kind", "description"], [
+        [key, spec.unit or "-", _default(spec.default),
+         spec.kind + (f" ({', '.join(spec.choices)})" if spec.choices else ""), spec.doc]
+        for key, spec in cls.params.items()])
+    lines.append(f"\nsymbolic: {'yes' if cls.symbolic else 'no (evaluated numerically)'}")
     return "\n".join(lines)
 
 

@@ -1,0 +1,29 @@
+"""What a new user reads first: `hrisim --help` and `hrisim blocks NAME`."""
+
+import re
+
+from click.testing import CliRunner
+
+from hrisim.cli import main
+
+
+def test_help_gives_every_command_summary_in_full():
+    out = CliRunner().invoke(main, ["--help"], terminal_width=80).output
+    commands = out.split("Commands:")[1]
+    assert "..." not in commands
+    assert "(report eq. 6) and list the modes." in " ".join(commands.split())
+    for name, command in main.commands.items():
+        first = " ".join((command.help or "").split("\n\n")[0].split())
+        assert first in " ".join(commands.split()), name
+
+
+def test_blocks_name_shows_ports_and_parameters_as_tables_without_markup():
+    result = CliRunner().invoke(main, ["blocks", "JointPD"])
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "``" not in out and ":func:" not in out
+    rows = {tuple(line.split()[:5]) for line in out.splitlines() if line.startswith("  ")}
+    assert ("in", "qdot_des", "3", "rad/s", "0.0") in rows
+    assert ("out", "tau", "3", "N*m", "-") in rows
+    assert ("Kp", "N*m/rad", "(required)", "array", "stiffness:") in rows
+    assert re.search(r"^  -+  -+", out, re.MULTILINE)  # a table rule under each header
