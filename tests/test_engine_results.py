@@ -57,7 +57,7 @@ def test_csv_holds_the_same_numbers(written):
     path, out, _ = written
     lines = (out / "signals.csv").read_text().splitlines()
     header = lines[0].split(",")
-    assert header == ["time", "sub.int.out[0]", "scale.out[0]", "src.y[0]"]
+    assert header == ["time (s)", "sub.int.out[0]", "scale.out[0]", "src.y[0]"]
     table = np.loadtxt(out / "signals.csv", delimiter=",", skiprows=1)
     with np.load(out / "signals.npz") as z:
         np.testing.assert_allclose(table[:, 0], z["time"], rtol=1e-9, atol=1e-12)

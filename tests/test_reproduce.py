@@ -72,6 +72,7 @@ def test_overshoot_and_tail_error_agree_with_the_signals_written_next_to_the_pag
     assert by_figure(summary, "13")["merits"]["overshoot_axes_mm"] == \
         pytest.approx(expected_mm, abs=1e-6)
     header, data = _signals(out, "3")
+    assert header[:4] == ["time (s)"] + [f"robot.q[{i}] (rad)" for i in range(3)]
     t = data[:, 0]
     q = data[:, [i for i, h in enumerate(header) if h.startswith("robot.q[")]]
     hanging = np.array([-np.pi / 2, 0, 0])

@@ -40,6 +40,11 @@ class Result:
     def __contains__(self, name: str) -> bool:
         return name in self.signals
 
+    def unit(self, name: str) -> str | None:
+        """The unit its block declares for signal ``name`` (None when it declares none)."""
+        block, port = self.diagram.resolve_signal(name)
+        return self.diagram.blocks[block].d.outputs[port].unit
+
     def at(self, name: str, t: float) -> np.ndarray:
         """The logged value of ``name`` at the log time closest to ``t``."""
         return self[name][int(np.argmin(np.abs(self.time - t)))]
@@ -61,13 +66,15 @@ class Result:
                         self.events)
 
     def write(self, out_dir: str | Path, plots: bool = True) -> Path:
-        """Write signals.npz, signals.csv, manifest.json and the diagram's plots into
-        ``out_dir``; the directory appears only once everything is written."""
+        """Write signals.npz, signals.csv (headers ``block.port[i] (unit)``), manifest.json
+        and the diagram's plots into ``out_dir``; the directory appears only once everything
+        is written."""
         with atomic_directory(out_dir) as tmp:
             np.savez(tmp / "signals.npz", time=self.time, **self.signals)
-            header, columns = ["time"], [self.time[:, None]]
+            header, columns = ["time (s)"], [self.time[:, None]]
             for name, values in self.signals.items():
-                header += [f"{name}[{i}]" for i in range(values.shape[1])]
+                unit = f" ({self.unit(name)})" if self.unit(name) else ""
+                header += [f"{name}[{i}]{unit}" for i in range(values.shape[1])]
                 columns.append(values)
             np.savetxt(tmp / "signals.csv", np.hstack(columns), delimiter=",",
                        header=",".join(header), comments="", fmt="%.10g")
