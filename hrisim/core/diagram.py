@@ -207,8 +207,8 @@ class Diagram:
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
         keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
-        return Run(self.system, s, self.system.p0(), list(self._events), progress, keys), \
-            names, s
+        run = Run(self.system, s, self.system.p0(), list(self._events), progress, keys)
+        return run, names, s
 
 
 def load(path: str | Path, variant: str | None = None, set: dict | list | None = None,

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
 import subprocess
-import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+
+from .resultdir import atomic_directory
+
+__all__ = ["Result", "atomic_directory", "manifest"]
 
 
 class Result:
@@ -23,6 +24,7 @@ class Result:
         self.time = trace.time
         self.events = trace.events
         self.method = trace.method
+        self.warnings = list(trace.warnings)
         self.settings = settings
         self.signals: dict[str, np.ndarray] = {}
         for name in names:
@@ -63,7 +65,7 @@ class Result:
     def manifest(self, status: str = "ok", error: str | None = None) -> dict:
         d = self.diagram
         return manifest(d, self.settings, status, error, self.wall_time, self.method,
-                        self.events)
+                        self.events, self.warnings)
 
     def write(self, out_dir: str | Path, plots: bool = True) -> Path:
         """Write signals.npz, signals.csv (headers ``block.port[i] (unit)``), manifest.json
@@ -104,7 +106,8 @@ def _git_revision(path: Path) -> str | None:
         return None
 
 
-def manifest(diagram, settings, status, error, wall_time, method=None, events=()) -> dict:
+def manifest(diagram, settings, status, error, wall_time, method=None, events=(),
+             warnings=()) -> dict:
     """What a run was: the diagram and its hash, variant, parameters, seeds, solver, versions."""
     path = Path(diagram.path)
     return {
@@ -119,40 +122,9 @@ def manifest(diagram, settings, status, error, wall_time, method=None, events=()
         "seeds": diagram.seeds(),
         "solver": {**vars(settings), "method_used": method},
         "events": [list(e) for e in events],
+        "warnings": list(warnings),
         "versions": _versions(),
         "git_revision": _git_revision(path.resolve().parent),
         "wall_time_s": wall_time,
         "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-
-
-class atomic_directory:
-    """Build a directory under a temporary name; rename it into place only on success.
-
-    A failed or interrupted run leaves no directory that looks complete.
-    """
-
-    def __init__(self, target: str | Path):
-        self.target = Path(target)
-
-    def __enter__(self) -> Path:
-        self.target.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.partial-",
-                                         dir=self.target.parent))
-        return self.tmp
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
-            return False
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self.tmp, 0o777 & ~umask)  # mkdtemp makes it private
-        if self.target.exists():
-            old = self.target.with_name(f".{self.target.name}.old-{os.getpid()}")
-            os.replace(self.target, old)
-            os.replace(self.tmp, self.target)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(self.tmp, self.target)
-        return False
