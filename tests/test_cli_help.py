@@ -1,6 +1,8 @@
-"""What a new user reads first: `hrisim --help` and `hrisim blocks NAME`."""
+"""What a new user reads first: `hrisim --help`, `hrisim blocks NAME` and the plots of
+`hrisim run`."""
 
 import re
+from pathlib import Path
 
 from click.testing import CliRunner
 
@@ -27,3 +29,21 @@ def test_blocks_name_shows_ports_and_parameters_as_tables_without_markup():
     assert ("out", "tau", "3", "N*m", "-") in rows
     assert ("Kp", "N*m/rad", "(required)", "array", "stiffness:") in rows
     assert re.search(r"^  -+  -+", out, re.MULTILINE)  # a table rule under each header
+
+
+def test_run_plot_legends_number_joints_from_one(monkeypatch, tmp_path):
+    import matplotlib.pyplot as plt
+
+    from hrisim.core.diagram import load
+    from hrisim.core.plotting import draw_plots
+
+    path = Path(__file__).resolve().parents[1] / "diagrams" / "joint_pd.yaml"
+    result = load(path).simulate(t_end=0.05)
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep them open to read the legends
+    draw_plots(result, tmp_path)
+    labels = [t.get_text() for t in figures[0].axes[0].get_legend().get_texts()]
+    assert labels == ["robot.q1", "robot.q2", "robot.q3"]
+    monkeypatch.undo()
+    for fig in figures:
+        plt.close(fig)
