@@ -292,7 +292,7 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None =
     states = {x[slot.start + i].name(): (block, x_names[slot.start + i])
               for block, slot in system.x.slots.items() for i in range(slot.size)}
     parameters = {p[k].name(): (name.split(".")[0], name) for k, name in enumerate(p_names)}
-    _meaning_from_outputs(diagram, dict(zip(system.signals, signals(*values))), states,
+    _meaning_from_outputs(diagram, dict(zip(system.signals, signals.call(values))), states,
                           parameters, units, texts)
     for block, slot in system.x.slots.items():
         for i in range(slot.size):

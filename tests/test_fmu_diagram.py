@@ -280,3 +280,18 @@ def test_plant_stop_time_option(tmp_path):
         ("0.0", "2.5", "0.001")
     result = hrisim_cli("fmu", "export", "planar3", "--t-end", "0", "-o", tmp_path / "q.fmu")
     assert result.exit_code == 2 and "--t-end 0: give one positive time" in result.output
+
+
+def test_a_diagram_of_one_signal_exports(tmp_path):
+    """A lone Sine: one signal, the clock the only state; the FMU gives sin(2 pi f t)."""
+    path = write_yaml(tmp_path, "sine.yaml", {
+        "blocks": {"src": {"type": "Sine", "amplitude": 2.0, "frequency": 0.5}},
+        "ports": {"outputs": {"s": "src.y"}},
+    })
+    spec = diagram_fmu_spec(load(path))
+    assert spec.output_names == ["s"] and spec.state_names == ["clock"]
+    fmu = export_fmu(spec, tmp_path / "sine.fmu")
+    assert validate_fmu(str(fmu)) == []
+    result = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=1.0, output_interval=1e-3,
+                          output=["s", "clock"])
+    assert np.abs(result["s"] - 2.0 * np.sin(np.pi * result["clock"])).max() < 1e-9
