@@ -112,7 +112,7 @@ class _Builder:
             self.open.add(node)
             value = LineList(line=line)
             for item in node.value:
-                value.append(self.build(item, depth + 1))
+                value.append(self.item(item, depth + 1))
                 value.lines.append(item.start_mark.line + 1)
             self.open.discard(node)
         elif node.tag == _MAPPING:
@@ -125,10 +125,17 @@ class _Builder:
         self.built[node] = value
         return value
 
+    def item(self, node, depth: int):
+        """:meth:`build` with a shortcut for scalars, most of a file. A scalar used again
+        through an alias adds one value, as long as its alias is written: it is not counted."""
+        if node.__class__ is yaml.ScalarNode:
+            return node.value if node.tag == _STRING else self._scalar(node)
+        return self.build(node, depth)
+
     def _mapping(self, node, depth: int, line: int) -> LineDict:
         value = LineDict(line=line)
         for key_node, value_node in node.value:
-            key = self.build(key_node, depth + 1)
+            key = self.item(key_node, depth + 1)
             if isinstance(key, (dict, list, set)):
                 raise yaml.constructor.ConstructorError(
                     None, None, "a key must be a plain name or number, not a list or mapping",
@@ -136,7 +143,7 @@ class _Builder:
             if key in value:
                 raise yaml.constructor.ConstructorError(
                     None, None, f"duplicate key '{key}'", key_node.start_mark)
-            value[key] = self.build(value_node, depth + 1)
+            value[key] = self.item(value_node, depth + 1)
             value.lines[key] = key_node.start_mark.line + 1
         return value
 
@@ -160,9 +167,12 @@ class _Builder:
                                  line)
 
     def _extent(self, node, depth: int) -> tuple[int, int]:
-        """Expanded (size, depth) of ``node``; refused once deeper than the limit."""
+        """Expanded (size, levels of lists and mappings) of ``node``; refused once deeper
+        than the limit."""
         if node in self.extent:
             return self.extent[node]
+        if isinstance(node, yaml.ScalarNode):
+            return 1, 0
         if depth > MAX_DEPTH:
             raise YamlInputError(f"lists and mappings are nested deeper than {MAX_DEPTH} "
                                  "levels once aliases are expanded", "flatten the structure",
@@ -170,8 +180,8 @@ class _Builder:
         children = [n for pair in node.value for n in pair] if node.tag == _MAPPING else \
             node.value if node.tag == _SEQUENCE else []
         parts = [self._extent(child, depth + 1) for child in children]
-        self.extent[node] = (1 + sum(p[0] for p in parts), 1 + max((p[1] for p in parts),
-                                                                   default=0))
+        self.extent[node] = (1 + sum(p[0] for p in parts),
+                             1 + max((p[1] for p in parts), default=0))
         return self.extent[node]
 
 
