@@ -8,11 +8,11 @@ does not define is ``None`` and is shown by what it means (``not settled``, ``ne
 from __future__ import annotations
 
 LABELS = {
-    "overshoot_joints_%": ("overshoot", "%", 1),
-    "overshoot_joints_deg": ("overshoot", "deg", 2),
+    "overshoot_joints_%": ("overshoot, of each axis's initial error", "%", 1),
+    "overshoot_joints_deg": ("overshoot past the target", "deg", 2),
     "max_overshoot_%": ("largest overshoot of any axis", "%", 1),
-    "overshoot_axes_%": ("overshoot", "%", 1),
-    "overshoot_axes_mm": ("overshoot", "mm", 1),
+    "overshoot_axes_%": ("overshoot, of each axis's initial error", "%", 1),
+    "overshoot_axes_mm": ("overshoot past the target", "mm", 1),
     "settling_2%_s": ("settling time (2 % band)", "s", 2),
     "tail_error_%": ("largest error over the last 1 s, of the initial error", "%", 1),
     "max_deviation_deg": ("largest deviation from q_i", "deg", 3),

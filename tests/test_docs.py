@@ -32,8 +32,8 @@ def test_python_examples_run(page):
                          ids=lambda p: p.stem)
 def test_tutorial_commands_run(page, tmp_path):
     shutil.copytree(ROOT / "diagrams", tmp_path / "diagrams")
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}"
-           f"{os.environ.get('PATH', '')}"}
+    env = {k: v for k, v in os.environ.items() if k != "HRISIM_TRUST"}  # consent as written
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     commands = blocks(page, "sh")
     assert commands, f"{page.name} has no command"
     for script in commands:
