@@ -31,6 +31,8 @@ def test_python_examples_run(page):
 @pytest.mark.parametrize("page", sorted((DOCS / "tutorial").glob("*.md")),
                          ids=lambda p: p.stem)
 def test_tutorial_commands_run(page, tmp_path):
+    if "hrisim fmu export" in page.read_text() and shutil.which("gcc") is None:
+        pytest.skip("exporting an FMU compiles C: needs gcc")
     shutil.copytree(ROOT / "diagrams", tmp_path / "diagrams")
     env = {k: v for k, v in os.environ.items() if k != "HRISIM_TRUST"}  # consent as written
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
