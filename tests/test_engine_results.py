@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -367,3 +368,10 @@ def test_out_of_disk_is_a_clean_error_with_nothing_left_behind(tmp_path, small_d
     assert "Traceback" not in result.stderr
     assert "could not write the result" in result.stderr
     assert list(parent.iterdir()) == [] if parent.exists() else True
+
+
+def test_the_progress_bar_names_the_diagram_and_its_variant(capsys):
+    shipped = Path(__file__).resolve().parents[1] / "diagrams"
+    load(shipped / "joint_pd.yaml", "tuned").simulate(t_end=0.01, method="rk4", progress=True)
+    bar = capsys.readouterr().err
+    assert "joint_pd --variant tuned" in bar and "step" in bar

@@ -207,7 +207,8 @@ class Diagram:
         # The compiled system is shared by diagrams of one structure: bind this one's blocks.
         self.system.blocks, self.system.disabled = self.blocks, self.disabled
         keys = list(dict.fromkeys(self.resolve_signal(name) for name in names))
-        run = Run(self.system, s, self.system.p0(), list(self._events), progress, keys)
+        label = self.path.stem + (f" --variant {self.variant}" if self.variant else "")
+        run = Run(self.system, s, self.system.p0(), list(self._events), progress, keys, label)
         return run, names, s
 
 

@@ -53,14 +53,14 @@ class Run:
 
     def __init__(self, system: System, settings: SolverSettings, p: np.ndarray,
                  events: list[Event] | None = None, progress: bool | None = None,
-                 log_keys: list[tuple[str, str]] | None = None):
+                 log_keys: list[tuple[str, str]] | None = None, label: str = "simulating"):
         self.sys = system
         refuse_bad_settings(settings)
         self.method = choose_method(system, settings, events or [])
         # Nothing to integrate: step through the instants.
         self.solver = SOLVERS[self.method] if system.x.size else FixedStepSolver
         grid = TickGrid(system, settings, SOLVERS[self.method].fixed_step or not system.x.size)
-        self.ctx = RunContext(system, settings, p, events or [], grid, progress, log_keys)
+        self.ctx = RunContext(system, settings, p, events or [], grid, progress, log_keys, label)
 
     def run(self) -> Trace:
         sys_ = self.sys

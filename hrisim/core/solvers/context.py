@@ -43,7 +43,7 @@ class RunContext:
 
     def __init__(self, system: System, settings: SolverSettings, p: np.ndarray,
                  events: list[Event], grid: TickGrid, progress: bool | None = None,
-                 log_keys: list[tuple[str, str]] | None = None):
+                 log_keys: list[tuple[str, str]] | None = None, label: str = "simulating"):
         self.sys = system
         self.s = settings
         self.p = np.array(p, dtype=float)
@@ -51,6 +51,7 @@ class RunContext:
         self.grid = grid
         self.progress = progress_enabled() if progress is None else progress
         self.log_keys = log_keys  # the outputs to record (None: all)
+        self.label = label  # what the progress bar names
         self.fired: list[tuple[str, float]] = []
         args = list(system.symbols)
         self.y_at = system.cached("y fast", lambda: FastFunction(
@@ -176,4 +177,4 @@ class RunContext:
         from tqdm import tqdm
 
         return tqdm(total=total, disable=not self.progress, unit="step", leave=False,
-                    desc="simulating")
+                    desc=self.label)
