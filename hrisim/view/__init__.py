@@ -1,0 +1,1 @@
+"""Looking at results: comparing runs (``hrisim compare``), viewing them (``hrisim view``)."""
