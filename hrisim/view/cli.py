@@ -1,4 +1,5 @@
-"""``hrisim compare``: two runs side by side, with exit codes fit for regression tests."""
+"""``hrisim compare`` (two runs side by side, exit codes fit for regression tests) and
+``hrisim view`` (an interactive page of runs)."""
 
 from __future__ import annotations
 
@@ -59,3 +60,34 @@ def compare_command(run_a, run_b, signal_names, tol, resample, plot_path, no_plo
     if exceeded:
         click.echo(f"exceeds --tol {tol:g}: {', '.join(exceeded)}", err=True)
         sys.exit(EXIT_EXCEEDED)
+
+
+@click.command(name="view")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path())
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="view.html",
+              show_default=True, help="the HTML page to write")
+def view_command(run_dirs, output):
+    """Write one self-contained HTML page of interactive plots of the runs in RUN_DIRS.
+
+    Zoom, pan, hover values and signals shown or hidden by name in the legend; several runs
+    overlaid on shared axes with their differences from the first; each run's manifest beside
+    the plots. Long runs are decimated for display with a min/max envelope. The page needs
+    no network.
+    """
+    from pathlib import Path
+
+    from .page import view_html
+    from .rundir import RunDirError, read_run
+
+    try:
+        runs = [read_run(path) for path in run_dirs]
+    except RunDirError as exc:
+        _bad_input(exc)
+    try:
+        Path(output).write_text(view_html(runs), encoding="utf-8")
+    except OSError as exc:
+        from ..cli import _fail
+
+        _fail(Exception(f"{output}: cannot write the page ({exc.strerror or exc})"), 1)
+    click.echo(f"{output} ({Path(output).stat().st_size / 1e6:.1f} MB, {len(runs)} run"
+               f"{'s' if len(runs) > 1 else ''})")

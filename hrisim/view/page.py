@@ -1,0 +1,148 @@
+"""``view.html``: one self-contained page of interactive plots of one or more runs.
+
+Plotly draws the plots (its JavaScript inlined, so the page needs no network): one panel
+per signal on a shared time axis, every run overlaid (run 1 solid, the others dashed), the
+legend grouped by signal name so one click shows or hides a signal; with several runs, a
+second figure shows each run's difference from run 1. Each run's manifest sits beside the
+plots. Long runs are thinned with the min/max envelope of :mod:`.decimate`.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+
+import numpy as np
+
+from .compare import CompareError, compare
+from .decimate import MAX_BUCKETS, envelope
+from .rundir import Run
+
+_DASHES = ("solid", "dash", "dot", "dashdot", "longdash")
+_MANIFEST_KEYS = ("status", "diagram", "variant", "overrides", "disabled", "seeds",
+                  "git_revision", "finished_at", "wall_time_s")
+
+
+def _signal_names(runs: list[Run]) -> list[str]:
+    names: list[str] = []
+    for run in runs:
+        names += [name for name in run.signals if name not in names]
+    return names
+
+
+def _columns(run: Run) -> dict[str, slice]:
+    """Where each signal sits among the columns of all of a run's signals side by side."""
+    ends = np.cumsum([v.shape[1] for v in run.signals.values()])
+    return {name: slice(end - v.shape[1], end)
+            for (name, v), end in zip(run.signals.items(), ends)}
+
+
+def _unit_title(name: str, runs: list[Run]) -> str:
+    unit = next((run.units.get(name) for run in runs if run.units.get(name)), None)
+    return f"{name} ({unit})" if unit else name
+
+
+def _figure(panels: list[tuple[str, str, list[tuple[str, str, np.ndarray, np.ndarray]]]],
+            title: str):
+    """Subplots, one per ``(group, title, traces)``; a trace is ``(name, dash, t, y)``."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=len(panels), cols=1, shared_xaxes=True, vertical_spacing=0.04,
+                        subplot_titles=[p[1] for p in panels])
+    for row, (group, _, traces) in enumerate(panels, start=1):
+        for name, dash, t, y in traces:
+            for i in range(y.shape[1]):
+                fig.add_scatter(x=t, y=y[:, i], row=row, col=1, mode="lines",
+                                name=f"{group}[{i}]{name}", legendgroup=group,
+                                legendgrouptitle_text=group,
+                                line={"dash": dash, "color": f"hsl({(i * 97) % 360},65%,45%)"})
+    fig.update_layout(title=title, height=max(320, 230 * len(panels)), hovermode="x unified",
+                      template="plotly_white", legend={"groupclick": "togglegroup"},
+                      margin={"l": 60, "r": 20, "t": 60, "b": 40})
+    fig.update_xaxes(title_text="time (s)", row=len(panels), col=1)
+    return fig
+
+
+def _signals_figure(runs: list[Run]):
+    decimated = [envelope(run.time, np.column_stack(list(run.signals.values())))
+                 for run in runs]
+    panels = []
+    for name in _signal_names(runs):
+        traces = []
+        for k, (run, (t, y)) in enumerate(zip(runs, decimated)):
+            if name in run.signals:
+                label = f" · {run.label}" if len(runs) > 1 else ""
+                traces.append((label, _DASHES[k % len(_DASHES)], t, y[:, _columns(run)[name]]))
+        panels.append((name, _unit_title(name, runs), traces))
+    return _figure(panels, "Signals"), [len(t) for t, _ in decimated]
+
+
+def _difference_figure(runs: list[Run]):
+    """Each run minus run 1 on their common (or union, interpolated) grid."""
+    panels: dict[str, list] = {}
+    notes = []
+    for k, run in enumerate(runs[1:], start=1):
+        shared = [n for n in runs[0].signals if n in run.signals]
+        try:
+            result = compare(runs[0], run, shared, resample=True)
+        except CompareError as exc:
+            notes.append(f"{run.label} − {runs[0].label}: not shown ({exc})")
+            continue
+        for d in result.differences:
+            t, y = envelope(result.time, result.b[d.name] - result.a[d.name])
+            panels.setdefault(d.name, []).append(
+                (f" · {run.label} − {runs[0].label}", _DASHES[(k - 1) % len(_DASHES)], t, y))
+        if result.resampled:
+            notes.append(f"{run.label} − {runs[0].label}: on the union grid, linear "
+                         "interpolation")
+    if not panels:
+        return None, notes
+    rows = [(name, "Δ " + _unit_title(name, runs), traces) for name, traces in panels.items()]
+    return _figure(rows, f"Differences from {runs[0].label}"), notes
+
+
+def _manifest_html(run: Run) -> str:
+    rows = "".join(f"<tr><th>{html.escape(key)}</th><td>{html.escape(json.dumps(value))}"
+                   "</td></tr>" for key in _MANIFEST_KEYS
+                   if (value := run.manifest.get(key)) not in (None, {}, []))
+    full = html.escape(json.dumps(run.manifest, indent=2))
+    return (f"<section><h3>{html.escape(run.label)}</h3><p><code>{html.escape(str(run.path))}"
+            f"</code> · {len(run.time)} samples</p><table>{rows}</table>"
+            f"<details><summary>manifest.json (parameters, solver, versions)</summary>"
+            f"<pre>{full}</pre></details></section>")
+
+
+def _decimation_note(runs: list[Run], shown: list[int]) -> str:
+    parts = [f"{html.escape(run.label)}: {len(run.time)} samples → {n} points per trace"
+             for run, n in zip(runs, shown)]
+    return (f"<p class=note>Runs of more than {2 * MAX_BUCKETS} samples are shown decimated: "
+            f"each of {MAX_BUCKETS} buckets keeps its minimum and maximum in the order they "
+            "occur (a min/max envelope, so spikes survive), as float32 on one time axis "
+            "shared by all traces of a run. Use <code>signals.npz</code> for the full data. "
+            + "; ".join(parts) + ".</p>")
+
+
+_STYLE = """body{font-family:system-ui,sans-serif;margin:1em}main{display:flex;gap:1.5em}
+.plots{flex:3;min-width:0}aside{flex:1;font-size:85%;max-width:28em;overflow-x:auto}
+aside table{border-collapse:collapse}aside th,aside td{text-align:left;vertical-align:top;
+padding:2px 6px;border-bottom:1px solid #ddd}pre{white-space:pre-wrap}.note{color:#444}"""
+
+
+def view_html(runs: list[Run]) -> str:
+    """The whole page as one HTML string (plotly.js inlined once)."""
+    signals, shown = _signals_figure(runs)
+    figures = [signals]
+    notes: list[str] = []
+    if len(runs) > 1:
+        difference, notes = _difference_figure(runs)
+        figures += [difference] if difference is not None else []
+    config = {"displaylogo": False, "responsive": True}
+    plots = "".join(fig.to_html(full_html=False, include_plotlyjs=(i == 0), config=config)
+                    for i, fig in enumerate(figures))
+    title = " vs ".join(run.label for run in runs)
+    note_html = "".join(f"<p class=note>{html.escape(n)}</p>" for n in notes)
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{_STYLE}</style></head><body><h1>{html.escape(title)}</h1>"
+            f"{_decimation_note(runs, shown)}{note_html}<main><div class=plots>{plots}</div>"
+            f"<aside><h2>Manifest</h2>{''.join(map(_manifest_html, runs))}</aside></main>"
+            "</body></html>")
