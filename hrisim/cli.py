@@ -278,9 +278,10 @@ def _add_subcommands() -> None:
     from .analysis.cli import analyze, design_damping
     from .fmus.cli import fmu
     from .studies.cli import sweep
-    from .view.cli import compare_command, view_command
+    from .view.cli import animate_command, compare_command, view_command
 
-    for command in (analyze, design_damping, fmu, sweep, compare_command, view_command):
+    for command in (analyze, design_damping, fmu, sweep, compare_command, view_command,
+                    animate_command):
         main.add_command(command)
 
     def add_trust_option(command: click.Command) -> None:

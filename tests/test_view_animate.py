@@ -1,0 +1,74 @@
+"""``hrisim animate``: link frames from the model's kinematics match the closed-form planar
+chain, and the GIF draws the arm where they say."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+from hrisim.cli import main
+from hrisim.view.animate import SIZE, frame_indices, to_pixels
+from hrisim.view.arm import find_arm
+from hrisim.view.rundir import read_run
+
+JOINT_PD = Path(__file__).resolve().parents[1] / "diagrams" / "joint_pd.yaml"
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("arm") / "run"
+    result = CliRunner().invoke(main, ["run", str(JOINT_PD), "--out", str(out), "--no-plots",
+                                       "--t-end", "0.4"])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_link_frames_are_the_planar_chain(run_dir):
+    arm = find_arm(read_run(run_dir))
+    lengths = arm.model.params.lengths
+    q = arm.q[[0, 20, -1]]
+    phi = np.cumsum(q, axis=1)
+    steps = lengths[None, :, None] * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    joints = np.cumsum(steps, axis=1)  # p_k = sum_{i <= k} l_i (cos phi_i, sin phi_i)
+    expected = np.concatenate([np.zeros((3, 1, 2)), joints], axis=1)
+    frames = arm.frames(q)
+    np.testing.assert_allclose(frames[..., :2], expected, atol=1e-12)
+    np.testing.assert_array_equal(frames[..., 2], 0)  # planar: z = 0
+    np.testing.assert_allclose(np.linalg.norm(np.diff(frames, axis=1), axis=2),
+                               np.tile(lengths, (3, 1)), rtol=1e-12)
+    np.testing.assert_array_equal(arm.q_target, [0, 0, 0])  # the PD block's q_des
+
+
+def test_frame_times_follow_the_log():
+    time = np.linspace(0, 1, 1001)
+    np.testing.assert_array_equal(frame_indices(time, 4), [0, 250, 500, 750, 1000])
+
+
+def test_gif_draws_the_arm_from_its_kinematics(run_dir, tmp_path):
+    out = tmp_path / "arm.gif"
+    result = CliRunner().invoke(main, ["animate", str(run_dir), "-o", str(out), "--fps", "10"])
+    assert result.exit_code == 0, result.output
+    gif = Image.open(out)
+    assert gif.n_frames == 5 and gif.size == (SIZE, SIZE)  # t = 0, 0.1, ..., 0.4 s
+    arm = find_arm(read_run(run_dir))
+    gif.seek(4)
+    picture = np.asarray(gif.convert("RGB")).astype(int)
+    points = to_pixels(arm.frames(arm.q[-1])[0], arm.reach)
+    for a, b in zip(points[:-1], points[1:]):
+        x, y = np.round((a + b) / 2).astype(int)  # the middle of each link is link blue
+        np.testing.assert_allclose(picture[y, x], (31, 119, 180), atol=12)
+    assert np.all(picture[5, SIZE - 5] == 255)  # far from the arm: background
+
+
+def test_animate_refuses_a_run_without_an_arm(tmp_path):
+    import json
+
+    run = tmp_path / "run"
+    run.mkdir()
+    np.savez(run / "signals.npz", time=np.arange(3.0), **{"s.y": np.zeros((3, 1))})
+    (run / "signals.csv").write_text("time (s),s.y[0]\n")
+    (run / "manifest.json").write_text(json.dumps({"status": "ok", "parameters": {}}))
+    result = CliRunner().invoke(main, ["animate", str(run), "-o", str(tmp_path / "a.gif")])
+    assert result.exit_code == 2 and "no arm to draw" in result.output
