@@ -518,5 +518,5 @@ def test_plot_slices_select_the_elements_drawn(tmp_path):
     finally:
         plt.Axes.plot = original
     # i.out = 2 c.y t, so i.out[0] at t = 0.1 s is 0.2; c.y[1:3] is [2, 3]
-    assert [label for label, _ in drawn] == ["i.out[0]", "c.y[1]", "c.y[2]"]
+    assert [label for label, _ in drawn] == ["i.out1", "c.y2", "c.y3"]  # numbered from 1
     assert [value for _, value in drawn] == pytest.approx([0.2, 2.0, 3.0], abs=1e-9)
