@@ -1,22 +1,25 @@
 """Reading diagram files: blocks, connections, variants, parameter files and subsystems.
 
 The result is a flat list of blocks with hierarchical names (``arm.robot``) and wires between
-them; every problem found is collected with its file and line before anything runs.
+them; every problem found is collected with its file and line before anything runs. This
+module reads the files and their settings; :mod:`.block_reader` builds the blocks and
+:mod:`.wiring_reader` reads the connections and exported ports.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from .block import Block, ParamError, PortError, check_declaration
+from .block_reader import BlockReader
 from .errors import DiagramError, Problem, did_you_mean
-from .registry import block_types, import_module, resolve
+from .loaded import Loaded, ReadContext, Wire
+from .registry import import_module
 from .sections import shaped
-from .trust import COMMAND_LINE, Trust, block_code, decide, module_code
-from .wiring import Endpoint, parse_connection, parse_signal
+from .trust import COMMAND_LINE, Trust, decide, module_code
+from .wiring import Endpoint
+from .wiring_reader import WiringReader
 from .yamlio import LineDict, YamlInputError, line_of, load_yaml, load_yaml_text
 
 TOP_KEYS = {
@@ -35,36 +38,6 @@ TOP_KEYS = {
 MAX_SUBSYSTEM_DEPTH = 16
 
 
-@dataclass
-class Wire:
-    """One connection between an output and an input, with where it was written."""
-
-    src: Endpoint
-    dst: Endpoint
-    file: str
-    line: int | None
-
-
-@dataclass
-class Loaded:
-    """The flattened content of a diagram file and its subsystems."""
-
-    path: Path
-    data: dict
-    blocks: dict[str, Block] = field(default_factory=dict)
-    places: dict[str, tuple[str, int | None]] = field(default_factory=dict)
-    wires: list[Wire] = field(default_factory=list)
-    exports_in: dict[str, list[Endpoint]] = field(default_factory=dict)
-    exports_out: dict[str, Endpoint] = field(default_factory=dict)
-    subsystems: set[str] = field(default_factory=set)
-    disabled: set[str] = field(default_factory=set)
-    disabled_places: dict[str, tuple[str, int | None]] = field(default_factory=dict)
-    solver: dict = field(default_factory=dict)
-    solver_places: dict[str, tuple[str, int | None]] = field(default_factory=dict)
-    problems: list[Problem] = field(default_factory=list)
-    untrusted: list[Problem] = field(default_factory=list)  # code not run: no consent
-
-
 def parse_override(text: str) -> tuple[str, object]:
     """Read ``block.param=value`` from the command line (the value as YAML, never eval)."""
     key, sep, value = text.partition("=")
@@ -78,23 +51,19 @@ def parse_override(text: str) -> tuple[str, object]:
 
 
 class _Reader:
-    """Loads one file (recursively its subsystems) under a name prefix."""
+    """Reads one file under a name prefix: its imports, its settings (parameter files, the
+    variant, --set or a Subsystem block's values) by block, then hands the blocks to a
+    :class:`BlockReader` (which reads a Subsystem's file with this reader, recursively) and
+    the connections and exported ports to a :class:`WiringReader`."""
 
-    def __init__(self, out: Loaded, trust: Trust):
-        self.out = out
+    def __init__(self, context: ReadContext):
+        self.out = context.out
+        self.problem = context.problem
+        self.consent = context.consent
+        self.refused = context.refused
         self.chain: list[Path] = []  # the files being read, outermost first
-        self.trust = trust
-        self.refused: dict[str, list[str]] = {}  # file -> imports refused for want of trust
-
-    def consent(self, places, where, code: str | None) -> bool:
-        """Whether ``code`` shaped at ``places`` (file, line) may run; a refusal is recorded."""
-        refusal = self.trust.refusal(places, where, code)
-        if refusal is not None:
-            self.out.untrusted.append(refusal)
-        return refusal is None
-
-    def problem(self, file, line, where, message, fix=""):
-        self.out.problems.append(Problem(str(file), line, where, message, fix))
+        self.blocks = BlockReader(context, self.read)
+        self.wiring = WiringReader(context)
 
     # ------------------------------------------------------------------------------------
     def read(self, path: Path, prefix: str, overrides: dict, variant: str | None,
@@ -151,14 +120,15 @@ class _Reader:
         settings = self._settings(path, data, overrides, variant, place)
         blocks = data.get("blocks") or {}
         for name, spec in blocks.items():
-            self._block(path, prefix, name, spec, settings.get(name, {}), line_of(blocks, name))
+            self.blocks.read_block(path, prefix, name, spec, settings.get(name, {}),
+                                   line_of(blocks, name))
         for name, values in settings.items():
             if name not in blocks and name != "solver":
                 where = values.pop("__where__", (file, None))
                 self.problem(where[0], where[1], name, f"no block named '{name}'",
                              did_you_mean(name, blocks))
-        self._connections(path, prefix, data)
-        self._ports(path, prefix, data)
+        self.wiring.read_connections(path, prefix, data)
+        self.wiring.read_ports(path, prefix, data)
 
     def _load(self, path: Path, place, what: str = "a diagram file"):
         if not path.is_file():
@@ -268,161 +238,6 @@ class _Reader:
                 self.out.disabled.add(block)
                 self.out.disabled_places[block] = where
 
-    # -- blocks ---------------------------------------------------------------------------
-    def _block(self, path: Path, prefix: str, name: str, spec, settings: dict, line):
-        file = str(path)
-        full = prefix + name
-        if not isinstance(spec, dict) or "type" not in spec:
-            self.problem(file, line, full, "a block needs a 'type'",
-                         f"write '{name}: {{type: Gain, k: 2}}'; see 'hrisim blocks'")
-            return
-        if not isinstance(spec["type"], str):
-            self.problem(file, line_of(spec, "type"), full,
-                         f"the type must be a block type's name, not {spec['type']!r}",
-                         "e.g. type: Gain; run 'hrisim blocks' for the list of types")
-            return
-        if any(not isinstance(key, str) for key in spec):
-            key = next(k for k in spec if not isinstance(k, str))
-            self.problem(file, line_of(spec, key), full, f"{key!r} is not a parameter name",
-                         f"see 'hrisim blocks {spec['type']}'")
-            return
-        values = {k: v for k, v in spec.items() if k != "type"}
-        lines = {k: (file, line_of(spec, k)) for k in values}
-        for key, value in settings.items():
-            if not key.startswith("__"):
-                values[key] = value
-                lines[key] = settings["__lines__"][key]
-        self.out.places[full] = (file, line)  # also for a block that fails to build
-        if spec["type"] == "Subsystem":
-            self.out.subsystems.add(full)
-            self._subsystem(path, full, values, lines, line)
-            return
-        if not self.consent([(file, line_of(spec, "type")), *lines.values()], full,
-                            block_code(str(spec["type"]), values, block_types(),
-                                       self.refused.get(file, []))):
-            return
-        try:
-            cls = resolve(str(spec["type"]), may_import=True)
-        except KeyError as exc:
-            self.problem(file, line_of(spec, "type"), full, exc.args[0],
-                         "run 'hrisim blocks' for the list of types")
-            return
-        try:
-            block = cls(full, values, base_dir=path.parent)
-            check_declaration(block)
-        except ParamError as exc:
-            where = lines.get(exc.param, (file, line))
-            self.problem(where[0], where[1], f"{full}.{exc.param}" if exc.param else full,
-                         str(exc), exc.fix)
-            return
-        except PortError as exc:
-            self.problem(file, line, f"{full}.{exc.port}", str(exc), exc.fix)
-            return
-        except (ValueError, TypeError, ArithmeticError, LookupError, MemoryError) as exc:
-            # a combination of values the block's own checks did not foresee
-            self.problem(file, line, full, f"{cls.type_name} '{full}' cannot be built from "
-                         f"its parameters: {exc}", f"see 'hrisim blocks {cls.type_name}'")
-            return
-        self.out.blocks[full] = block
-
-    def _subsystem(self, path: Path, full: str, values: dict, lines: dict, line):
-        file = str(path)
-        target = values.pop("diagram", None)
-        if not isinstance(target, str):
-            self.problem(file, line, full, "a Subsystem needs 'diagram: file.yaml'",
-                         "name the diagram file to use as this block")
-            return
-        inner_overrides = dict(values)
-        if any("." not in k for k in inner_overrides):
-            bad = next(k for k in inner_overrides if "." not in k)
-            where = lines[bad]
-            self.problem(where[0], where[1], f"{full}.{bad}",
-                         f"'{bad}' is not 'block.param' of the subsystem",
-                         "set inner parameters as inner_block.param: value")
-            return
-        inner_overrides["__variant_done__"] = True
-        inner_overrides["__places__"] = {k: lines[k] for k in values}
-        self.read(path.parent / target, full + ".", inner_overrides, None, (file, line))
-
-    # -- connections and exported ports ---------------------------------------------------
-    def _connections(self, path: Path, prefix: str, data: dict):
-        file = str(path)
-        connections = data.get("connections") or []
-        if not isinstance(connections, list):
-            self.problem(file, line_of(data, "connections"), "connections",
-                         "connections must be a list", "write one '- a.y -> b.u' per line")
-            return
-        for i, text in enumerate(connections):
-            line = line_of(connections, i)
-            try:
-                src, dst = parse_connection(text)
-            except ValueError as exc:
-                self.problem(file, line, "connections", str(exc),
-                             "write 'source.port -> target.port', e.g. 'robot.q -> pd.q'")
-                continue
-            src = Endpoint(prefix + src.block, src.port, src.index)
-            dst = Endpoint(prefix + dst.block, dst.port, dst.index)
-            self.out.wires.append(Wire(src, dst, file, line))
-
-    def _ports(self, path: Path, prefix: str, data: dict):
-        ports = data.get("ports") or {}
-        file = str(path)
-        for key in ports:
-            if key not in ("inputs", "outputs"):
-                self.problem(file, line_of(ports, key), f"ports.{key}", f"unknown key '{key}'",
-                             "use 'inputs' and 'outputs'")
-        for kind in ("inputs", "outputs"):
-            section = ports.get(kind) or {}
-            if not isinstance(section, dict):
-                self.problem(file, line_of(ports, kind), f"ports.{kind}",
-                             f"ports.{kind} must be a mapping of names to block.port",
-                             f"write {kind}: {{name: block.port}}")
-                continue
-            for name, targets in section.items():
-                place = (file, line_of(section, name))
-                many = kind == "inputs" and isinstance(targets, list)
-                ends = [self._export(prefix, text, kind, place) for text in
-                        (targets if many else [targets])]
-                if None in ends or not isinstance(name, str):
-                    if not isinstance(name, str):
-                        self.problem(*place, f"ports.{kind}", f"{name!r} is not a port name",
-                                     "use letters, digits and '_'")
-                    continue
-                if kind == "inputs":
-                    self.out.exports_in[prefix + name] = ends
-                else:
-                    self.out.exports_out[prefix + name] = ends[0]
-
-    def _export(self, prefix: str, text, kind: str, place) -> Endpoint | None:
-        """The inner ``block.port`` an exported port stands for (checked), or None."""
-        try:
-            end = parse_signal(text) if isinstance(text, str) else None
-        except ValueError:
-            end = None
-        if end is None or end.index is not None:
-            self.problem(*place, f"ports.{kind}", f"{text!r} is not block.port",
-                         "write name: block.port, e.g. u: err.in1")
-            return None
-        end = Endpoint(prefix + end.block, end.port)
-        block = self.out.blocks.get(end.block)
-        exported = self.out.exports_in if kind == "inputs" else self.out.exports_out
-        if block is not None:
-            ports = getattr(block.d, kind)
-            if end.port not in ports:
-                self.problem(*place, f"ports.{kind}", f"{block.type_name} '{end.block}' has "
-                             f"no {kind[:-1]} '{end.port}'", did_you_mean(end.port, ports))
-                return None
-        elif end.block in self.out.subsystems:
-            if f"{end.block}.{end.port}" not in exported:
-                self.problem(*place, f"ports.{kind}", f"Subsystem '{end.block}' exports no "
-                             f"{kind[:-1]} '{end.port}'", "export it in the inner file")
-                return None
-        elif end.block not in self.out.places:
-            names = [b[len(prefix):] for b in self.out.places if b.startswith(prefix)]
-            self.problem(*place, f"ports.{kind}", f"no block named '{end.block[len(prefix):]}'",
-                         did_you_mean(end.block[len(prefix):], names))
-            return None
-        return end
 
 
 def read_diagram(path: str | Path, variant: str | None = None,
@@ -432,7 +247,8 @@ def read_diagram(path: str | Path, variant: str | None = None,
     ``Loaded.untrusted`` (it is not imported and its blocks are left out)."""
     path = Path(path)
     out = Loaded(path=path, data=LineDict())
-    _Reader(out, decide(trust)).read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
+    reader = _Reader(ReadContext(out, decide(trust)))
+    reader.read(path, "", dict(overrides or {}), variant, (COMMAND_LINE, None))
     _resolve_exports(out)
     return out
 
