@@ -138,6 +138,9 @@ def test_command_line_errors_exit_2(tmp_path):
     other = hrisim_cli("sweep", PD, "--grid", "pd.Kp=6", "--t-end", "0.2", "--resume",
                        "--workers", "1", "--out", tmp_path / "y")
     assert other.exit_code == 2 and "different study" in other.output
+    band = hrisim_cli("sweep", COLLISION, "--seeds", "2", "--band", "observer.nope",
+                      "--out", tmp_path / "z")
+    assert band.exit_code == 2 and "--band: no signal 'observer.nope'" in band.output
 
 
 def test_a_study_file_runs_and_resume_after_kill_9_redoes_nothing(tmp_path):
@@ -168,6 +171,9 @@ def test_a_study_file_runs_and_resume_after_kill_9_redoes_nothing(tmp_path):
     info = json.loads((out / "study.json").read_text())
     assert info["executor"]["points_resumed"] == len(before)
     assert info["executor"]["points_run"] == 20 - len(before)
+    # the diagram's first plotted signal is banded by default, over every replicate
+    assert [(b["signals"], b["runs"]) for b in info["signal_bands"]] == \
+        [(["observer.r"], {"observer.r": 10})] * 2
 
 
 def test_the_trust_decision_travels_to_the_workers(tmp_path):
@@ -236,3 +242,46 @@ def test_diagrams_that_differ_in_noise_seeds_share_one_compiled_system():
     again = a.simulate(t_end=0.05, log=["observer.r"])
     assert np.max(np.abs(ra["observer.r"] - rb["observer.r"])) > 1e-3
     assert np.array_equal(ra["observer.r"], again["observer.r"])
+
+
+def test_monte_carlo_signal_bands_are_percentiles_of_the_replicates_and_resume(tmp_path):
+    out = tmp_path / "bands"
+    kwargs = dict(grid={"observer.K_I": [5, 20]}, seeds=4, seed=11, t_end=0.25,
+                  metrics=["detection:threshold=1"], bands=["observer.r"], out=out)
+    hrisim.sweep(COLLISION, **kwargs)
+    info = json.loads((out / "study.json").read_text())
+    assert [b["group"] for b in info["signal_bands"]] == ["observer.K_I=5", "observer.K_I=20"]
+    page = (out / "index.html").read_text()
+    for band in info["signal_bands"]:
+        assert band["runs"] == {"observer.r": 4}
+        assert f"<img src='{band['file'].replace('.npz', '.png')}'>" in page
+    for k_i, band in zip((5, 20), info["signal_bands"]):
+        noise = hrisim.load(COLLISION).seeds()
+        runs = []
+        for replicate in range(4):  # each replicate run alone, with its derived seeds
+            seeds = {f"{name}.seed": noise_seed(11, replicate, name) for name in noise}
+            d = hrisim.load(COLLISION, set={"observer.K_I": k_i, **seeds})
+            runs.append(d.simulate(t_end=0.25, log=["observer.r"], progress=False))
+        expected = np.percentile(np.stack([r["observer.r"] for r in runs]), [5, 50, 95], axis=0)
+        with np.load(out / band["file"]) as drawn:
+            assert np.array_equal(drawn["time"], runs[0].time)
+            for q, values in zip(("p05", "p50", "p95"), expected):
+                assert np.max(np.abs(drawn[f"observer.r.{q}"] - values)) <= 1e-12
+    assert np.ptp(expected[2] - expected[0]) > 0  # a band, not a line
+
+    def arrays(path):
+        with np.load(path) as data:
+            return {k: data[k] for k in data.files}
+
+    rows = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("0*")}
+    removed = arrays(out / "points" / "000005.npz")
+    (out / "points" / "000005.npz").unlink()
+    before = arrays(out / "plots" / "signal_band_observer.K_I_20.npz")
+    hrisim.sweep(COLLISION, resume=True, **kwargs)
+    info = json.loads((out / "study.json").read_text())
+    assert info["executor"]["points_run"] == 1 and info["executor"]["points_resumed"] == 7
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("0*")}
+    assert sorted(n for n in after if rows.get(n) != after[n]) == ["000005.json", "000005.npz"]
+    for old, new in ((removed, arrays(out / "points" / "000005.npz")),
+                     (before, arrays(out / "plots" / "signal_band_observer.K_I_20.npz"))):
+        assert old.keys() == new.keys() and all(np.array_equal(old[k], new[k]) for k in old)

@@ -13,6 +13,7 @@ the metrics::
     seeds: 500                                        # noise realisations per point
     seed: 2026                                        # the study's root seed
     metrics: ["detection:threshold=0.5,1,2"]
+    bands: [observer.r]                               # signals banded across the seeds
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from .study import Study, run
 __all__ = ["Executor", "PointByPoint", "ProcessPool", "Space", "Study", "load_study", "sweep"]
 
 STUDY_KEYS = {"title", "diagram", "variant", "set", "t_end", "method", "grid", "zip", "random",
-              "samples", "seeds", "seed", "metrics"}
+              "samples", "seeds", "seed", "metrics", "bands"}
 
 
 def _values(key: str, value, where: str) -> list:
@@ -77,7 +78,7 @@ def load_study(path: str | Path) -> dict:
 def sweep(diagram=None, *, study=None, out, variant=None, set=None, grid=None, zip=None,
           random=None, samples=0, seeds=0, seed=0, metrics=None, t_end=None, method=None,
           workers: int | None = 1, executor: Executor | None = None, resume=False,
-          keep_signals=False, trust=None, progress=False, title=""):
+          keep_signals=False, trust=None, progress=False, title="", bands=None):
     """Run a study and return its results, one row per point, as a pandas DataFrame.
 
     Parameters
@@ -91,6 +92,8 @@ def sweep(diagram=None, *, study=None, out, variant=None, set=None, grid=None, z
     metrics : ``["overshoot", "detection:threshold=0.5,1"]`` (see hrisim.studies.measures)
     workers : 1 runs in this process, N > 1 (or None: the cores) in a process pool
     trust : the decision for the diagram's code; it travels to the workers
+    bands : signals drawn as median and 5-95 % band over time across the replicates of each
+        grid point (Monte Carlo studies; default: the diagram's first plotted signal)
     """
     given = load_study(study) if study else {}
     diagram = Path(diagram or given.get("diagram") or "")
@@ -106,5 +109,6 @@ def sweep(diagram=None, *, study=None, out, variant=None, set=None, grid=None, z
                    {**(given.get("set") or {}), **(set or {})},
                    list(metrics or given.get("metrics") or ["final_error"]),
                    t_end if t_end is not None else given.get("t_end"),
-                   method or given.get("method"), title=title or given.get("title", ""))
+                   method or given.get("method"), title=title or given.get("title", ""),
+                   bands=list(bands or given.get("bands") or []))
     return run(chosen, out, executor or choose(workers), resume, keep_signals, trust, progress)

@@ -19,8 +19,8 @@ import numpy as np
 from ..core.results import Result
 from ..core.solvers.casadi_rk4 import CHUNK, CasadiRK4Solver
 from ..core.solvers.steps import steps_per_tick
-from .measures import MetricSpec, signals_for
-from .points import Task, diagram_of, record, reseed, run_point
+from .measures import MetricSpec
+from .points import Task, diagram_of, logged, record, reseed, run_point
 
 BATCH = 64  # points per batch: memory grows with it (states of every tick of every point)
 
@@ -114,7 +114,7 @@ def run_group(group: list[Task]) -> list[dict]:
     try:
         d = diagram_of(group[0])
         specs = [MetricSpec.parse(m) for m in group[0].metrics]
-        log = signals_for(d, specs)
+        log = logged(d, group[0], specs)
         prepared = []
         for task in group:  # drawing the noise tables of each point (prepare) reseeds
             seeds = reseed(d, task.root_seed, task.point.replicate)

@@ -47,8 +47,11 @@ def _pairs(texts, option: str) -> list[tuple[str, str]]:
               help="processes (default: the cores; 1 runs in this process)")
 @click.option("--resume", is_flag=True, help="skip the points already recorded in --out")
 @click.option("--keep-signals", is_flag=True, help="keep each point's signals (signals/*.npz)")
+@click.option("--band", "bands", multiple=True, metavar="BLOCK.PORT",
+              help="a signal drawn as median and 5-95 % band across the replicates "
+                   "(repeatable; default: the diagram's first plotted signal)")
 def sweep(source, variant, sets, grid, zips, randoms, samples, seeds, seed, metric_specs,
-          t_end, method, out_dir, workers, resume, keep_signals):
+          t_end, method, out_dir, workers, resume, keep_signals, bands):
     """Run SOURCE (a diagram, or a study file naming one) over a space of parameters and
     noise seeds; one row of metrics per point."""
     from ..cli import EXIT_INVALID, _fail
@@ -68,7 +71,7 @@ def sweep(source, variant, sets, grid, zips, randoms, samples, seeds, seed, metr
                        random=dict(_pairs(randoms, "--random")) or None, samples=samples,
                        seeds=seeds, seed=seed or 0, metrics=list(metric_specs) or None,
                        t_end=t_end, method=method, workers=workers, resume=resume,
-                       keep_signals=keep_signals, progress=None)
+                       keep_signals=keep_signals, progress=None, bands=list(bands) or None)
     except DiagramError as exc:
         _fail(exc, EXIT_INVALID)
     failed = int((df["status"] != "ok").sum())

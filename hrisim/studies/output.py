@@ -1,7 +1,8 @@
 """A study's results: ``results.parquet``, ``results.csv``, ``study.json``, plots, index.html.
 
 Plots: a heatmap per metric when the study has two grid axes (the mean over replicates);
-the median with a 5-95 % band of each metric along the first axis for Monte Carlo studies;
+the median with a 5-95 % band of each metric along the first axis for Monte Carlo studies,
+and of the banded time signals per grid point (:mod:`hrisim.studies.bands`);
 ROC curves (detected against any false alarm, over the replicates, one point per
 threshold) for detection metrics; and a map coloured by each metric when the axis is a 2-D
 vector (e.g. targets of the impedance controller).
@@ -28,7 +29,8 @@ def metric_columns(df, axes) -> list[str]:
             not c.startswith("seed.") and df[c].dtype.kind in "fiub" and df[c].notna().any()]
 
 
-def write_outputs(study, out: Path, rows: list[dict], executor: dict):
+def write_outputs(study, out: Path, rows: list[dict], bands: tuple[str, ...], executor: dict):
+    """Write the tables, plots, ``study.json`` and ``index.html``; return the table."""
     import pandas as pd
 
     df = pd.DataFrame(rows).sort_values("point").reset_index(drop=True)
@@ -41,12 +43,13 @@ def write_outputs(study, out: Path, rows: list[dict], executor: dict):
             df[axis] = df[axis].astype(str)
     df.to_parquet(out / "results.parquet", index=False)
     df.to_csv(out / "results.csv", index=False)
-    images = draw(study, df, out)
+    images, signal_bands = draw(study, df, out, bands)
     info = {**study.spec(), "title": study.title, "executor": executor,
             "best_detector": _best_detector(df, axes),
             "status": {k: int(v) for k, v in df["status"].value_counts().items()},
             "versions": {**_versions(), "pandas": pd.__version__},
-            "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "plots": images}
+            "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "plots": images,
+            "signal_bands": signal_bands}
     write_atomically(out / "study.json", json.dumps(info, indent=2, default=str))
     write_atomically(out / "index.html", page(study, df, axes, info))
     return df
@@ -65,16 +68,19 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text.replace("%", "pct")).strip("_")
 
 
-def draw(study, df, out: Path) -> list[str]:
+def draw(study, df, out: Path, bands: tuple[str, ...] = ()) -> tuple[list[str], list[dict]]:
+    """The study's figures in ``plots/`` (their paths), and the signal bands drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .bands import draw_bands
+
     ok = df[df["status"] == "ok"]
     axes = study.space.axes()
-    if ok.empty or not axes:
-        return []
+    if ok.empty:
+        return [], []
     (out / "plots").mkdir(exist_ok=True)
     images = []
 
@@ -83,6 +89,10 @@ def draw(study, df, out: Path) -> list[str]:
         fig.savefig(out / "plots" / name, dpi=90)
         plt.close(fig)
         images.append(f"plots/{name}")
+
+    signal_bands = draw_bands(study, out, bands, save, plt)
+    if not axes:
+        return images, signal_bands
 
     columns = metric_columns(ok, axes)
     monte_carlo = study.space.seeds > 1 or study.space.samples > 1
@@ -152,7 +162,7 @@ def draw(study, df, out: Path) -> list[str]:
         ax.grid(alpha=0.3)
         ax.set_title("Delay against false alarms, one point per threshold")
         save(fig, "delay_vs_false_alarms.png")
-    return images
+    return images, signal_bands
 
 
 def _is_plane(column) -> bool:

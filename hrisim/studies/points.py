@@ -40,17 +40,18 @@ class Task:
     trust: dict  # Trust.to_json(): the user's decision travels with the study
     out_dir: str
     keep_signals: bool = False
+    bands: tuple[str, ...] = ()  # signals kept for the Monte Carlo bands (points/NNNNNN.npz)
 
 
 def point_file(out_dir: str | Path, index: int) -> Path:
     return Path(out_dir) / "points" / f"{index:06d}.json"
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, flush it, then rename it."""
+def write_atomically(path: Path, data: str | bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, flush it, then rename it."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
+    with open(tmp, "wb" if isinstance(data, bytes) else "w") as f:
+        f.write(data)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -74,6 +75,11 @@ def diagram_of(task: Task):
             _LOADED.popitem(last=False)
     _LOADED.move_to_end(key)
     return _LOADED[key]
+
+
+def logged(d, task: Task, specs: list[MetricSpec]) -> list[str]:
+    """The signals a point's run records: those of its metrics and its banded signals."""
+    return list(dict.fromkeys([*signals_for(d, specs), *task.bands]))
 
 
 def reseed(d, root_seed: int, replicate: int | None) -> dict[str, int]:
@@ -102,7 +108,7 @@ def run_point(task: Task) -> dict:
         d = diagram_of(task)
         seeds = reseed(d, task.root_seed, task.point.replicate)
         specs = [MetricSpec.parse(m) for m in task.metrics]
-        outcome = d.simulate(t_end=task.t_end, method=task.method, log=signals_for(d, specs),
+        outcome = d.simulate(t_end=task.t_end, method=task.method, log=logged(d, task, specs),
                              progress=False)
     except Exception as exc:  # a failed point is recorded and the study goes on
         d, outcome = None, exc
@@ -120,6 +126,10 @@ def record(task: Task, d, specs, seeds: dict, outcome, wall_time: float) -> dict
             raise outcome
         row.update({k: _clean(v) for k, v in evaluate(d, outcome, specs).items()})
         row.update(status="ok", message="", method=outcome.method)
+        if task.bands:  # before the row: a recorded point has its signals
+            from .bands import save_band_signals
+
+            save_band_signals(task.out_dir, point.index, outcome, task.bands)
         if task.keep_signals:
             np.savez_compressed(Path(task.out_dir) / "signals" / f"{point.index:06d}.npz",
                                 time=outcome.time, **outcome.signals)

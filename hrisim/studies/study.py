@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..core.errors import DiagramError, Problem
 from ..core.trust import Trust, decide
+from .bands import band_file, default_bands
 from .executors import Executor, choose
 from .measures import MetricSpec
 from .points import Task, point_file, write_atomically
@@ -34,7 +35,7 @@ class Study:
     metrics: list[str] = field(default_factory=lambda: list(DEFAULT_METRICS))
     t_end: float | None = None
     method: str | None = None
-    plots: list[dict] = field(default_factory=list)
+    bands: list[str] = field(default_factory=list)  # signals banded across replicates
     title: str = ""
 
     def spec(self) -> dict:
@@ -43,15 +44,17 @@ class Study:
                 "diagram_sha256": hashlib.sha256(self.diagram.read_bytes()).hexdigest(),
                 "variant": self.variant, "set": {k: str(v) for k, v in self.sets.items()},
                 "space": self.space.to_json(), "metrics": list(self.metrics),
-                "t_end": self.t_end, "method": self.method}
+                "t_end": self.t_end, "method": self.method, "bands": list(self.bands)}
 
 
 def _problem(where: str, message: str, fix: str) -> DiagramError:
     return DiagramError([Problem("study", None, where, message, fix)])
 
 
-def _prepare(study: Study, out: Path, resume: bool, keep_signals: bool) -> set[int]:
-    """Make the output folder; the indices of the points already recorded (with resume)."""
+def _prepare(study: Study, out: Path, resume: bool, keep_signals: bool,
+             bands: tuple[str, ...]) -> set[int]:
+    """Make the output folder; the indices of the points already recorded (with resume):
+    a row, and its banded signals when there are any and the point did not fail."""
     spec_file = out / "points" / "spec.json"
     spec = json.dumps(study.spec(), sort_keys=True)
     if spec_file.exists():
@@ -65,7 +68,9 @@ def _prepare(study: Study, out: Path, resume: bool, keep_signals: bool) -> set[i
     if keep_signals:
         (out / "signals").mkdir(exist_ok=True)
     write_atomically(spec_file, spec)
-    return {int(p.stem) for p in (out / "points").glob("[0-9]*.json")}
+    rows = {int(p.stem): p for p in (out / "points").glob("[0-9]*.json")}
+    return {i for i, p in rows.items() if not bands or band_file(out, i).exists() or
+            json.loads(p.read_text())["status"] != "ok"}
 
 
 def run(study: Study, out: str | Path, executor: Executor | None = None, resume=False,
@@ -79,12 +84,14 @@ def run(study: Study, out: str | Path, executor: Executor | None = None, resume=
     for spec in study.metrics:
         MetricSpec.parse(spec)  # bad metrics fail before anything runs
     points = study.space.points()
-    done = _prepare(study, out, resume, keep_signals)
+    trusted = decide(trust)
+    bands = default_bands(study, trusted)
+    done = _prepare(study, out, resume, keep_signals, bands)
     executor = executor or choose(None)
-    decision = decide(trust).to_json()
+    decision = trusted.to_json()
     tasks = (Task(str(study.diagram.resolve()), study.variant, tuple(study.sets.items()), p,
                   study.space.root_seed, study.t_end, study.method, tuple(study.metrics),
-                  decision, str(out), keep_signals)
+                  decision, str(out), keep_signals, bands)
              for p in points if p.index not in done)
     started = time.perf_counter()
     failed = 0
@@ -97,7 +104,7 @@ def run(study: Study, out: str | Path, executor: Executor | None = None, resume=
             bar.update()
     wall = time.perf_counter() - started
     rows = [json.loads(point_file(out, p.index).read_text()) for p in points]
-    return write_outputs(study, out, rows, {
+    return write_outputs(study, out, rows, bands, {
         "name": executor.name, "workers": getattr(executor, "workers", None),
         "wall_time_s": wall, "points_run": len(points) - len(done & {p.index for p in points}),
         "points_resumed": len(done & {p.index for p in points}), "trust": decision})
