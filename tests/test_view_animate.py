@@ -72,3 +72,19 @@ def test_animate_refuses_a_run_without_an_arm(tmp_path):
     (run / "manifest.json").write_text(json.dumps({"status": "ok", "parameters": {}}))
     result = CliRunner().invoke(main, ["animate", str(run), "-o", str(tmp_path / "a.gif")])
     assert result.exit_code == 2 and "no arm to draw" in result.output
+
+
+def test_viewer_shows_the_arm_with_a_slider_that_moves_the_plot_cursor(run_dir, tmp_path):
+    from hrisim.view.arm_figure import arm_figure
+
+    run = read_run(run_dir)
+    arm = find_arm(run)
+    fig = arm_figure(arm, run.time)
+    assert len(fig.frames) == len(fig.layout.sliders[0].steps) == len(run.time)  # 41 <= 200
+    last = fig.frames[-1].data[0]
+    np.testing.assert_allclose(np.c_[last.x, last.y], arm.frames(arm.q[-1])[0][:, :2])
+    out = tmp_path / "view.html"
+    assert CliRunner().invoke(main, ["view", str(run_dir), "-o", str(out)]).exit_code == 0
+    page = out.read_text()
+    assert page.count("Plotly.newPlot") == 2 and 'id="arm"' in page
+    assert "plotly_sliderchange" in page and '["signals", "differences"]' in page

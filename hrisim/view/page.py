@@ -3,8 +3,9 @@
 Plotly draws the plots (its JavaScript inlined, so the page needs no network): one panel
 per signal on a shared time axis, every run overlaid (run 1 solid, the others dashed), the
 legend grouped by signal name so one click shows or hides a signal; with several runs, a
-second figure shows each run's difference from run 1. Each run's manifest sits beside the
-plots. Long runs are thinned with the min/max envelope of :mod:`.decimate`.
+second figure shows each run's difference from run 1. When the first run logs an arm's ``q``,
+its animation comes first, and its time slider moves a cursor across the plots. Each run's
+manifest sits beside the plots. Long runs are thinned with the min/max envelope of :mod:`.decimate`.
 """
 
 from __future__ import annotations
@@ -14,9 +15,11 @@ import json
 
 import numpy as np
 
+from .arm import find_arm
+from .arm_figure import CURSOR_SCRIPT, arm_figure
 from .compare import CompareError, compare
 from .decimate import MAX_BUCKETS, envelope
-from .rundir import Run
+from .rundir import Run, RunDirError
 
 _DASHES = ("solid", "dash", "dot", "dashdot", "longdash")
 _MANIFEST_KEYS = ("status", "diagram", "variant", "overrides", "disabled", "seeds",
@@ -122,8 +125,9 @@ def _decimation_note(runs: list[Run], shown: list[int]) -> str:
             + "; ".join(parts) + ".</p>")
 
 
-_STYLE = """body{font-family:system-ui,sans-serif;margin:1em}main{display:flex;gap:1.5em}
-.plots{flex:3;min-width:0}aside{flex:1;font-size:85%;max-width:28em;overflow-x:auto}
+_STYLE = """body{font-family:system-ui,sans-serif;margin:1em}
+main{display:grid;grid-template-columns:minmax(0,1fr) 24em;gap:1.5em}
+aside{font-size:85%;overflow-x:auto}aside td{word-break:break-all}
 aside table{border-collapse:collapse}aside th,aside td{text-align:left;vertical-align:top;
 padding:2px 6px;border-bottom:1px solid #ddd}pre{white-space:pre-wrap}.note{color:#444}"""
 
@@ -131,14 +135,20 @@ padding:2px 6px;border-bottom:1px solid #ddd}pre{white-space:pre-wrap}.note{colo
 def view_html(runs: list[Run]) -> str:
     """The whole page as one HTML string (plotly.js inlined once)."""
     signals, shown = _signals_figure(runs)
-    figures = [signals]
+    figures = {"signals": signals}
     notes: list[str] = []
     if len(runs) > 1:
         difference, notes = _difference_figure(runs)
-        figures += [difference] if difference is not None else []
+        figures.update({"differences": difference} if difference is not None else {})
+    try:
+        figures = {"arm": arm_figure(find_arm(runs[0]), runs[0].time), **figures}
+    except RunDirError as exc:
+        notes.append(f"no arm animation: {exc}")
     config = {"displaylogo": False, "responsive": True}
-    plots = "".join(fig.to_html(full_html=False, include_plotlyjs=(i == 0), config=config)
-                    for i, fig in enumerate(figures))
+    plots = "".join(fig.to_html(full_html=False, include_plotlyjs=(i == 0), config=config,
+                                div_id=name)
+                    for i, (name, fig) in enumerate(figures.items()))
+    plots += CURSOR_SCRIPT.replace("CURSOR_TARGETS", json.dumps(["signals", "differences"]))
     title = " vs ".join(run.label for run in runs)
     note_html = "".join(f"<p class=note>{html.escape(n)}</p>" for n in notes)
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
