@@ -88,3 +88,17 @@ def test_viewer_shows_the_arm_with_a_slider_that_moves_the_plot_cursor(run_dir, 
     page = out.read_text()
     assert page.count("Plotly.newPlot") == 2 and 'id="arm"' in page
     assert "plotly_sliderchange" in page and '["signals", "differences"]' in page
+
+
+def test_viewer_draws_the_diagram_only_while_its_file_is_the_one_that_ran(run_dir):
+    import json
+
+    from hrisim.view.diagram_picture import diagram_picture
+
+    run = read_run(run_dir)
+    uri, caption = diagram_picture(run)
+    assert uri.startswith("data:image/svg+xml;base64,") and "joint_pd.yaml" in caption
+    run.manifest = {**json.loads((run_dir / "manifest.json").read_text()),
+                    "diagram_sha256": "0" * 64}
+    uri, caption = diagram_picture(run)
+    assert uri is None and "has changed since this run" in caption

@@ -5,7 +5,8 @@ per signal on a shared time axis, every run overlaid (run 1 solid, the others da
 legend grouped by signal name so one click shows or hides a signal; with several runs, a
 second figure shows each run's difference from run 1. When the first run logs an arm's ``q``,
 its animation comes first, and its time slider moves a cursor across the plots. Each run's
-manifest sits beside the plots. Long runs are thinned with the min/max envelope of :mod:`.decimate`.
+manifest and the picture of its diagram sit beside the plots. Long runs are thinned with the
+min/max envelope of :mod:`.decimate`.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from .arm import find_arm
 from .arm_figure import CURSOR_SCRIPT, arm_figure
 from .compare import CompareError, compare
 from .decimate import MAX_BUCKETS, envelope
+from .diagram_picture import diagram_picture
 from .rundir import Run, RunDirError
 
 _DASHES = ("solid", "dash", "dot", "dashdot", "longdash")
@@ -109,8 +111,12 @@ def _manifest_html(run: Run) -> str:
                    "</td></tr>" for key in _MANIFEST_KEYS
                    if (value := run.manifest.get(key)) not in (None, {}, []))
     full = html.escape(json.dumps(run.manifest, indent=2))
+    uri, caption = diagram_picture(run)
+    picture = (f"<figure><img src='{uri}' alt='the diagram' style='max-width:100%'>"
+               f"<figcaption>{html.escape(caption)}</figcaption></figure>" if uri
+               else f"<p class=note>{html.escape(caption)}</p>")
     return (f"<section><h3>{html.escape(run.label)}</h3><p><code>{html.escape(str(run.path))}"
-            f"</code> · {len(run.time)} samples</p><table>{rows}</table>"
+            f"</code> · {len(run.time)} samples</p>{picture}<table>{rows}</table>"
             f"<details><summary>manifest.json (parameters, solver, versions)</summary>"
             f"<pre>{full}</pre></details></section>")
 
