@@ -102,3 +102,30 @@ def test_viewer_draws_the_diagram_only_while_its_file_is_the_one_that_ran(run_di
                     "diagram_sha256": "0" * 64}
     uri, caption = diagram_picture(run)
     assert uri is None and "has changed since this run" in caption
+
+
+def test_contact_wall_and_force_arrow_are_drawn_where_the_kinematics_put_them(tmp_path):
+    from hrisim.view.animate import draw_frames
+
+    out = tmp_path / "wall"
+    diagram = JOINT_PD.with_name("collision_reaction.yaml")
+    result = CliRunner().invoke(main, ["run", str(diagram), "--variant", "none", "--out",
+                                       str(out), "--no-plots", "--t-end", "3"])
+    assert result.exit_code == 0, result.output
+    run = read_run(out)
+    arm = find_arm(run)
+    c = arm.contact
+    assert c.link == 3 and c.wall is not None
+    np.testing.assert_allclose(c.wall[1], [-1, 0])
+    np.testing.assert_allclose(arm.contact_points(arm.q[::500]), arm.frames(arm.q[::500])[:, -1],
+                               atol=1e-12)  # the default contact point is the TCP
+    pictures = draw_frames(arm, run.time, fps=5)
+    k = int(np.argmax(np.linalg.norm(c.force[frame_indices(run.time, 5)], axis=1)))
+    picture = np.asarray(pictures[k]).astype(int)
+    index = frame_indices(run.time, 5)[k]
+    point = arm.contact_points(arm.q[index])[0]
+    tip = point[:2] + c.force[index] / np.abs(c.force).max() * 0.3 * arm.reach
+    x, y = np.round(to_pixels(np.array([*(0.3 * point[:2] + 0.7 * tip), 0]), arm.reach)).astype(int)
+    np.testing.assert_allclose(picture[y, x], (214, 39, 40), atol=12)  # on the arrow
+    wall_x = int(round(to_pixels(np.array([0.5, 0.9, 0]), arm.reach)[0]))
+    np.testing.assert_allclose(picture[20, wall_x], (90, 90, 90), atol=12)  # the wall x = 0.5

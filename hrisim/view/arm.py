@@ -6,7 +6,8 @@ frames come from the model's own forward kinematics: the origin of link ``k`` is
 ``s = l_n`` on the last link, for planar arms
 :math:`p_k = \\sum_{i \\le k} l_i (\\cos\\varphi_i, \\sin\\varphi_i)`,
 :math:`\\varphi_i = q_1 + \\dots + q_i`. Frames are returned as 3-D points (``z = 0`` for a
-planar arm) so that a spatial arm fits the same drawing.
+planar arm) so that a spatial arm fits the same drawing. A contact block on the arm adds its
+point (``s`` along its link, by the same kinematics), its logged force and its wall.
 """
 
 from __future__ import annotations
@@ -20,13 +21,33 @@ from .rundir import Run, RunDirError
 
 
 @dataclass
+class Contact:
+    """A contact block's point (``s`` along ``link``), its logged force ``F`` (``T x 2``,
+    N, or None) and its wall ``(position, unit normal)`` (or None)."""
+
+    block: str
+    link: int
+    s: float
+    force: np.ndarray | None
+    wall: tuple[np.ndarray, np.ndarray] | None
+
+
+@dataclass
 class Arm:
-    """The arm block ``block`` of a run, its kinematic ``model`` and its joint targets."""
+    """The arm block ``block`` of a run, its kinematic ``model``, its joint targets and the
+    contact on it."""
 
     block: str
     model: object
     q: np.ndarray
     q_target: np.ndarray | None
+    contact: Contact | None = None
+
+    def contact_points(self, q: np.ndarray) -> np.ndarray:
+        """The contact point for each row of ``q``, shape ``(T, 3)``."""
+        f = self.model.point_function(self.contact.link).map(len(np.atleast_2d(q)))
+        planar = np.array(f(np.atleast_2d(q).T, self.model.theta, self.contact.s)).T
+        return np.column_stack([planar, np.zeros(len(planar))])
 
     def frames(self, q: np.ndarray) -> np.ndarray:
         """Joint origins and tool point for each row of ``q``: shape ``(T, n + 1, 3)``."""
@@ -64,7 +85,8 @@ def find_arm(run: Run) -> Arm:
             if q.shape[1] != model.n:
                 raise RunDirError(f"{run.path}: {block}.q has {q.shape[1]} elements but its "
                                   f"model {model.n} joints")
-            return Arm(block, model, q, _joint_target(parameters, model.n))
+            return Arm(block, model, q, _joint_target(parameters, model.n),
+                       _contact(run, parameters, model))
     raise RunDirError(f"{run.path}: no arm to draw; the run must log the q output of a block "
                       "with a robot model (e.g. 'log: [robot.q]')")
 
@@ -74,4 +96,21 @@ def _joint_target(parameters: dict, n: int) -> np.ndarray | None:
         target = params.get("q_des") if isinstance(params, dict) else None
         if target is not None and np.size(target) == n:
             return np.asarray(target, dtype=float).ravel()
+    return None
+
+
+def _contact(run: Run, parameters: dict, model) -> Contact | None:
+    """The first ContactForce-like block (``profile`` and ``F`` parameters) on the arm."""
+    for block, params in parameters.items():
+        if isinstance(params, dict) and {"profile", "F", "link"} <= params.keys():
+            link = int(params["link"] or model.n)
+            s = params.get("s")
+            s = float(model.params.lengths[link - 1] if s is None else s)
+            force = run.signals.get(f"{block}.F")
+            wall = None
+            if params["profile"] == "wall":
+                normal = np.asarray(params["normal"], dtype=float)
+                wall = (np.asarray(params["position"], dtype=float),
+                        normal / np.linalg.norm(normal))
+            return Contact(block, link, s, force, wall)
     return None
