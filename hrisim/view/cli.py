@@ -1,0 +1,93 @@
+"""``hrisim compare`` (two runs side by side, exit codes fit for regression tests) and
+``hrisim view`` (an interactive page of runs)."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+EXIT_WITHIN, EXIT_EXCEEDED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _bad_input(exc: Exception) -> None:
+    from ..cli import _fail
+
+    _fail(exc, EXIT_BAD_INPUT)
+
+
+@click.command(name="compare")
+@click.argument("run_a", type=click.Path())
+@click.argument("run_b", type=click.Path())
+@click.option("--signals", "signal_names", multiple=True, metavar="NAME",
+              help="signal to compare, e.g. robot.q (repeatable, or comma-separated; "
+                   "default: every signal both runs log)")
+@click.option("--tol", type=float, default=0.0, show_default=True,
+              help="largest allowed max |B-A|, in each signal's own unit")
+@click.option("--resample", is_flag=True,
+              help="compare runs on different time grids on the union grid (linear "
+                   "interpolation, within the span both cover)")
+@click.option("-o", "--plot", "plot_path", type=click.Path(dir_okay=False),
+              default="compare.png", show_default=True, help="overlay picture (.png, .svg)")
+@click.option("--no-plot", is_flag=True, help="do not draw the overlay")
+def compare_command(run_a, run_b, signal_names, tol, resample, plot_path, no_plot):
+    """Compare the signals of two result directories: max and RMS of B - A per signal.
+
+    Exits 0 when every difference is within --tol, 1 when one exceeds it, 2 for bad input
+    (a missing, incomplete or failed run, an unknown signal, different time grids without
+    --resample).
+    """
+    from .compare import CompareError, compare, draw_overlay, table
+    from .rundir import RunDirError, read_run
+
+    if not tol >= 0:
+        _bad_input(ValueError(f"--tol {tol}: give a tolerance >= 0"))
+    names = [n.strip() for text in signal_names for n in text.split(",") if n.strip()]
+    try:
+        a, b = read_run(run_a), read_run(run_b)
+        result = compare(a, b, names, resample)
+    except (RunDirError, CompareError) as exc:
+        _bad_input(exc)
+    grid = (f"union grid of {len(result.time)} samples (linear interpolation)"
+            if result.resampled else f"common grid of {len(result.time)} samples")
+    click.echo(f"A = {run_a}\nB = {run_b}\n{grid}, t = {result.time[0]:g} .. "
+               f"{result.time[-1]:g} s\n")
+    click.echo(table(result, tol))
+    if not no_plot:
+        draw_overlay(result, "A", "B", plot_path)
+        click.echo(f"\noverlay: {plot_path}")
+    exceeded = [d.name for d in result.differences if not d.within(tol)]
+    if exceeded:
+        click.echo(f"exceeds --tol {tol:g}: {', '.join(exceeded)}", err=True)
+        sys.exit(EXIT_EXCEEDED)
+
+
+@click.command(name="view")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path())
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="view.html",
+              show_default=True, help="the HTML page to write")
+def view_command(run_dirs, output):
+    """Write one self-contained HTML page of interactive plots of the runs in RUN_DIRS.
+
+    Zoom, pan, hover values and signals shown or hidden by name in the legend; several runs
+    overlaid on shared axes with their differences from the first; each run's manifest beside
+    the plots. Long runs are decimated for display with a min/max envelope. The page needs
+    no network.
+    """
+    from pathlib import Path
+
+    from .page import view_html
+    from .rundir import RunDirError, read_run
+
+    try:
+        runs = [read_run(path) for path in run_dirs]
+    except RunDirError as exc:
+        _bad_input(exc)
+    try:
+        Path(output).write_text(view_html(runs), encoding="utf-8")
+    except OSError as exc:
+        from ..cli import _fail
+
+        _fail(Exception(f"{output}: cannot write the page ({exc.strerror or exc})"), 1)
+    click.echo(f"{output} ({Path(output).stat().st_size / 1e6:.1f} MB, {len(runs)} run"
+               f"{'s' if len(runs) > 1 else ''})")
