@@ -137,32 +137,32 @@ def draw(study, df, out: Path, bands: tuple[str, ...] = ()) -> tuple[list[str], 
             save(fig, f"band_{_slug(column)}.png")
     roc = roc_table(ok, axes[0])
     if roc is not None:
-        fig, ax = plt.subplots(figsize=(5, 4.2))
-        for value, part in roc.groupby(axes[0]):
-            part = part.sort_values("false_alarm_probability")
-            ax.plot(part["false_alarm_probability"], part["detection_probability"], "o-",
-                    label=f"{axes[0]} = {value:g}")
-        ax.set_xlabel("P(false alarm in a run)")
-        ax.set_ylabel("P(detected)")
-        ax.set_xlim(-0.02, 1.02)
-        ax.set_ylim(-0.02, 1.02)
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        ax.set_title("ROC over thresholds")
+        fig = _per_threshold(plt, roc, axes[0], "false_alarm_probability",
+                             "detection_probability", "P(detected)", "ROC over thresholds")
+        fig.axes[0].set_xlim(-0.02, 1.02)
+        fig.axes[0].set_ylim(-0.02, 1.02)
         save(fig, "roc.png")
-        fig, ax = plt.subplots(figsize=(5, 4.2))
-        for value, part in roc.groupby(axes[0]):
-            part = part.sort_values("threshold")
-            ax.plot(part["false_alarm_probability"], part["delay_median_s"], "o-",
-                    label=f"{axes[0]} = {value:g}")
-        ax.set_xlabel("P(false alarm in a run)")
-        ax.set_ylabel("median detection delay (s)")
-        ax.set_yscale("log")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        ax.set_title("Delay against false alarms, one point per threshold")
+        fig = _per_threshold(plt, roc, axes[0], "threshold", "delay_median_s",
+                             "median detection delay (s)",
+                             "Delay against false alarms, one point per threshold")
+        fig.axes[0].set_yscale("log")
         save(fig, "delay_vs_false_alarms.png")
     return images, signal_bands
+
+
+def _per_threshold(plt, roc, axis: str, order: str, column: str, ylabel: str, title: str):
+    """One line per value of ``axis``: ``column`` against the false-alarm probability, one
+    point per threshold, joined in the order of ``order``."""
+    fig, ax = plt.subplots(figsize=(5, 4.2))
+    for value, part in roc.groupby(axis):
+        part = part.sort_values(order)
+        ax.plot(part["false_alarm_probability"], part[column], "o-", label=f"{axis} = {value:g}")
+    ax.set_xlabel("P(false alarm in a run)")
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    return fig
 
 
 def _is_plane(column) -> bool:
