@@ -25,6 +25,7 @@ import shutil
 import tempfile
 import warnings
 
+from hrisim.core.atomic import write_atomically
 from hrisim.core.trust import why_not_private
 
 from .export import build_fingerprint, export_fmu
@@ -84,7 +85,7 @@ def cached_fmu(spec: FmuModelSpec, cache_dir=None) -> pathlib.Path:
     os.close(fd)
     try:
         export_fmu(spec, tmp)
-        _write_private(digest_path(path), _sha256(tmp))
+        write_atomically(digest_path(path), _sha256(tmp) + "\n", mode=0o600)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -114,13 +115,6 @@ def _sha256(path) -> str:
         for chunk in iter(lambda: handle.read(1 << 20), b""):
             digest.update(chunk)
     return digest.hexdigest()
-
-
-def _write_private(path: pathlib.Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)  # mode 0600
-    with os.fdopen(fd, "w", encoding="ascii") as handle:
-        handle.write(text + "\n")
-    os.replace(tmp, path)
 
 
 def _private_dir() -> pathlib.Path:

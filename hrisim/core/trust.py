@@ -21,6 +21,7 @@ from pathlib import Path
 
 import yaml
 
+from .atomic import write_atomically
 from .errors import Problem
 
 ENV_VAR = "HRISIM_TRUST"
@@ -165,13 +166,9 @@ def add_trusted_folder(folder: str | Path) -> Path:
     if str(folder) not in folders:
         folders.append(str(folder))
     path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write("# Folders whose diagrams may import Python and load FMUs "
-                     "(hrisim trust DIR adds one).\n")
-        yaml.safe_dump({"folders": folders}, handle, default_flow_style=False)
-    os.replace(tmp, path)
+    write_atomically(path, "# Folders whose diagrams may import Python and load FMUs "
+                     "(hrisim trust DIR adds one).\n"
+                     + yaml.safe_dump({"folders": folders}, default_flow_style=False), mode=0o600)
     return path
 
 

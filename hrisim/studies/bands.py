@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .points import write_atomically
+from ..core.atomic import write_atomically
 
 PERCENTILES = (5, 50, 95)
 COLUMNS = 4096  # time columns per percentile call: bounds the memory of the computation

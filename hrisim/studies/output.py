@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.atomic import write_atomically
 from ..core.results import _versions
-from .points import write_atomically
 
 NON_METRICS = {"point", "replicate", "status", "message", "where", "method", "wall_time_s"}
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 import traceback
 from collections import OrderedDict
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.atomic import write_atomically
 from ..core.block import TableSource
 from ..core.trust import Trust
 from .measures import MetricSpec, evaluate, signals_for
@@ -45,16 +45,6 @@ class Task:
 
 def point_file(out_dir: str | Path, index: int) -> Path:
     return Path(out_dir) / "points" / f"{index:06d}.json"
-
-
-def write_atomically(path: Path, data: str | bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, flush it, then rename it."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb" if isinstance(data, bytes) else "w") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 _LOADED: OrderedDict = OrderedDict()  # a few diagrams per process, by their parameter values

@@ -13,12 +13,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core.atomic import write_atomically
 from ..core.errors import DiagramError, Problem
 from ..core.trust import Trust, decide
 from .bands import band_file, default_bands
 from .executors import Executor, choose
 from .measures import MetricSpec
-from .points import Task, point_file, write_atomically
+from .points import Task, point_file
 from .space import Space
 
 DEFAULT_METRICS = ("final_error",)
