@@ -110,12 +110,9 @@ def speed_case(n: int = 256, t_end: float = 10.0) -> dict:
 
 def _running_cluster(n: int, t_end: float) -> dict:
     """(d) on a LocalCluster started before the clock runs, reached by its address."""
-    from distributed import LocalCluster
+    from hrisim.studies.cluster import DaskCluster, local_cluster
 
-    from hrisim.studies.cluster import DaskCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+    with local_cluster(2) as cluster:
         return _study(n, t_end, DaskCluster(scheduler=cluster.scheduler_address), True)
 
 

@@ -18,7 +18,7 @@ from hrisim.studies import PointByPoint
 from hrisim.studies.bands import band_file
 
 distributed = pytest.importorskip("distributed")
-from hrisim.studies.cluster import DaskCluster  # noqa: E402
+from hrisim.studies.cluster import DaskCluster, _worker_settings, local_cluster  # noqa: E402
 
 COLLISION = TESTS.parent / "diagrams" / "collision.yaml"
 USER_BLOCKS = TESTS / "diagrams" / "user_blocks.yaml"
@@ -27,14 +27,9 @@ METRICS = ["detection:threshold=1,2"]
 
 @pytest.fixture(scope="module")
 def cluster():
-    """Two worker processes; the scheduler gives up on a task at the first lost worker,
-    as under --dask-local (the executor's own retry is the one tested)."""
-    import dask
-
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        local = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                         dashboard_address=None)
-    with local, distributed.Client(local) as client:
+    """Two worker processes started as --dask-local starts them: the scheduler gives up on a
+    task at the first lost worker (the executor's own retry is the one tested)."""
+    with local_cluster(2) as local, distributed.Client(local) as client:
         yield client
 
 
@@ -115,3 +110,22 @@ def test_a_point_whose_worker_dies_on_every_try_is_recorded_failed(cluster, tmp_
     assert df["status"].tolist() == ["ok", "failed", "ok"]
     assert "died on each of 2 tries" in df.loc[1, "message"]
     assert df["peak_force"].tolist()[::2] == [0.0, 0.25]
+
+
+def test_the_workers_started_for_a_study_keep_mallocs_thresholds_and_run_no_profiler(
+        cluster, tmp_path, recwarn):
+    assert set(cluster.run(_worker_settings).values()) == {(None, False)}
+    _study(tmp_path / "s", DaskCluster(cluster.scheduler.address), grid={"observer.K_I": [5]})
+    assert not [w for w in recwarn.list if "cluster's workers" in str(w.message)]
+
+
+def test_a_cluster_of_threaded_default_workers_is_advised_and_gives_the_same_table(tmp_path):
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
+                                  dashboard_address=None) as default:
+        with pytest.warns(UserWarning) as warned:
+            remote = _study(tmp_path / "dask", DaskCluster(default.scheduler_address, chunk=1))
+    said = " ".join(str(w.message) for w in warned)
+    assert "one core per worker process" in said
+    assert "MALLOC_TRIM_THRESHOLD_" in said and "profile.enabled" in said
+    pd.testing.assert_frame_equal(_table(remote), _table(_study(tmp_path / "local",
+                                                                PointByPoint())))

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 
 from ..core.compiled import compile_mode, compiling
-from ..core.fastcall import call_dense, dense
+from ..core.fastcall import DenseCall
 from ..core.results import Result
 from ..core.solvers.casadi_rk4 import CHUNK, CasadiRK4Solver
 from ..core.solvers.steps import steps_per_tick
@@ -60,11 +60,11 @@ def run_batch(runs: list) -> list:
     while start < n:
         m = min(CHUNK, n - start)
         if (m, size) not in mapped:
-            mapped[(m, size)] = dense(tick.mapaccum(f"run{m}", m).map(size))
+            mapped[(m, size)] = DenseCall(tick.mapaccum(f"run{m}", m).map(size))
         block = slice(start, start + m)
         # the mapped tick takes every input but the state once per tick: point b's p
         # (and times, noise, mask) fill columns b m .. (b + 1) m - 1
-        out = call_dense(mapped[(m, size)], xz, np.tile(times[:, block], size),
+        out = mapped[(m, size)](xz, np.tile(times[:, block], size),
                          np.repeat(p, m, axis=1),
                          np.hstack([e[:, block] for e in noise]),
                          np.tile(mask[:, block], size))[0]

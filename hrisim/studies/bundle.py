@@ -28,6 +28,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -84,8 +85,21 @@ def bundle_of(tasks: list[Task]) -> Bundle:
                   tuple(sorted(str(p) for p in members)))
 
 
+_one_group_at_a_time = threading.Lock()
+
+
 def run_bundled(bundle: Bundle, group: list[Task]) -> list[Finished]:
-    """Run ``group`` (tasks of the bundle's diagram) on this worker from the bundle."""
+    """Run ``group`` (tasks of the bundle's diagram) on this worker from the bundle.
+
+    Groups given to one worker process run one after the other, whatever its number of
+    threads: the loaded diagrams, ``sys.path``, the refused files and the compile mode are
+    the process's. A cluster gives a study as many cores as it has worker processes.
+    """
+    with _one_group_at_a_time:
+        return _run_bundled(bundle, group)
+
+
+def _run_bundled(bundle: Bundle, group: list[Task]) -> list[Finished]:
     from .batch import run_group
 
     root = unpack(bundle)
@@ -205,9 +219,14 @@ _hooked = False
 
 
 def _refuse_originals(event: str, args: tuple) -> None:
-    if _refused and event == "open" and isinstance(args[0], str | bytes | os.PathLike):
+    # every thread's opens come here (a Dask worker's monitors too), while the thread
+    # running a group pushes and pops: one read of the list, never a check then an index
+    if event != "open" or not isinstance(args[0], str | bytes | os.PathLike):
+        return
+    current = _refused[-1:]
+    if current:
         path = os.path.realpath(os.fsdecode(args[0]))
-        if path in _refused[-1]:
+        if path in current[0]:
             raise PermissionError(f"{path} is a file of the study's machine: a worker reads "
                                   "only its bundle (write paths relative to the file that "
                                   "names them)")

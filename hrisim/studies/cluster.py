@@ -3,8 +3,9 @@
 The executor sends the diagram once, as a hashed :class:`~hrisim.studies.bundle.Bundle`
 held by every worker, then groups of points of one parameter point (run on the worker by
 :func:`~hrisim.studies.batch.run_group`, in compiled batches where the runs allow it).
-One group per worker thread is in flight, so memory stays bounded however many points the
-study has, and each finished point comes back to the study's process, which writes it.
+Two groups per worker thread are in flight (the next one waits on the scheduler rather
+than on a round trip to the study's process), so memory stays bounded however many points
+the study has, and each finished point comes back to the study's process, which writes it.
 
 A worker that dies loses only its in-flight groups: each is submitted once more, and a
 group lost twice is recorded as failed (status failed, the reason in its message). The
@@ -16,6 +17,8 @@ its own ``distributed.scheduler.allowed-failures``.
 from __future__ import annotations
 
 import contextlib
+import os
+import warnings
 from collections.abc import Iterable, Iterator
 
 from .batch import task_groups
@@ -23,6 +26,16 @@ from .bundle import bundle_of, run_bundled
 from .points import Finished, Task, record
 
 RETRIES = 1  # submissions of a group after the first, when its worker died
+IN_FLIGHT = 2  # groups per worker thread: the next one waits on the scheduler, not the client
+
+# How the LocalCluster of ``--dask-local`` starts (:func:`local_cluster`). The scheduler
+# gives up on a task at the first worker lost under it (the retry here is the only one). The
+# workers keep glibc's own malloc thresholds and run no statistical profiler: under Dask's
+# default MALLOC_TRIM_THRESHOLD_ of 64 KiB every chunk's arrays are mapped afresh, and with a
+# stack sample every 10 ms as well a compiled point took 1.7x as long (benchmarks/studies.py).
+CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 0,
+                  "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}  # a restarted worker's too
 
 
 class DaskCluster:
@@ -51,8 +64,8 @@ class DaskCluster:
             yield from self._run(client, shipped, tasks)
 
     def _run(self, client, bundle, tasks: list[Task]) -> Iterator[Finished]:
-        """One group in flight per worker thread, so that a worker that dies takes only the
-        group it was running; each result is yielded as it arrives."""
+        """:data:`IN_FLIGHT` groups per worker thread, so that a worker that dies takes only
+        the groups it held; each result is yielded as it arrives."""
         from distributed import as_completed
 
         groups = task_groups(tasks, self.chunk)
@@ -65,8 +78,8 @@ class DaskCluster:
             running.add(future)
 
         def fill():
-            threads = max(1, sum(client.nthreads().values()))
-            while running.count() < threads and (group := next(groups, None)) is not None:
+            slots = IN_FLIGHT * max(1, len(client.nthreads()))  # groups run one per process
+            while running.count() < slots and (group := next(groups, None)) is not None:
                 submit(group, 0)
 
         fill()
@@ -83,18 +96,53 @@ class DaskCluster:
 
     @contextlib.contextmanager
     def _client(self):
-        import dask
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         if self.scheduler:
             with Client(self.scheduler) as client:
+                _advise(client)
                 yield client
             return
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-            cluster = LocalCluster(n_workers=self.local, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-        with cluster, Client(cluster) as client:
+        with local_cluster(self.local) as cluster, Client(cluster) as client:
             yield client
+
+
+def local_cluster(workers: int):
+    """A Dask LocalCluster of ``workers`` processes of one thread, started for studies."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(CLUSTER_CONFIG):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, config=WORKER_CONFIG)
+
+
+def _advise(client) -> None:
+    """Warn of what makes an existing cluster's workers slower for a study than they could be
+    (see :data:`CLUSTER_CONFIG`)."""
+    threads = client.nthreads()
+    if any(n > 1 for n in threads.values()):
+        warnings.warn(f"the cluster's workers have {sorted(set(threads.values()))} threads: "
+                      "a worker process runs one group of points at a time, so a study uses "
+                      "one core per worker process; start workers with --nthreads 1 and "
+                      "--nworkers set to the cores", stacklevel=4)
+    settings = client.run(_worker_settings)
+    if any(trim for trim, _ in settings.values()):
+        warnings.warn("the cluster's workers run with MALLOC_TRIM_THRESHOLD_ set (Dask's "
+                      "default), under which a compiled point takes about 1.5x as long; start "
+                      "them with distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: "
+                      "null in the Dask configuration", stacklevel=4)
+    if any(profiling for _, profiling in settings.values()):
+        warnings.warn("the cluster's workers sample their stacks every 10 ms (Dask's "
+                      "profiler), which slows a study; set distributed.worker.profile."
+                      "enabled: false in the Dask configuration", stacklevel=4)
+
+
+def _worker_settings() -> tuple[str | None, bool]:
+    import dask
+
+    return (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            bool(dask.config.get("distributed.worker.profile.enabled")))
 
 
 def _arrived(bundle):

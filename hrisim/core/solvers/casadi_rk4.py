@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 
 from ..compiled import compiling, native
+from ..fastcall import DenseCall
 from .base import Solver
 from .steps import numeric_step, split_step, step_function, steps_per_tick
 from .trace import Trace
@@ -40,10 +41,10 @@ class CasadiRK4Solver(Solver):
                 else:
                     m = min(CHUNK, n - start, (split[0] if split else n) - start)
                     if m not in runners:
-                        runners[m] = tick_fn.mapaccum(f"run{m}", m)
+                        runners[m] = DenseCall(tick_fn.mapaccum(f"run{m}", m))
                     block = slice(start, start + m)
                     out = runners[m](xz, times_seq[:, block], ctx.p, e_seq[:, block],
-                                     mask_seq[:, block]).full()
+                                     mask_seq[:, block])[0]
                 parts.append(out)
                 xz = out[:, -1]
                 start += out.shape[1]

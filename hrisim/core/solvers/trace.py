@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from ..compiled import compiling, native
-from ..fastcall import call_dense, dense
+from ..fastcall import DenseCall
 from ..system import System
 
 
@@ -91,9 +91,9 @@ def logged_outputs(system: System, log_keys, recorded: list):
     if linear is not None:  # outputs linear in the state alone (q, qdot): y = A(p) x
         y = (linear(recorded[0][4]).full() @ xs).T
     elif same_p:  # p enters once instead of once per sample
-        mapped = system.cached(("log map", tuple(columns), n, compiling()), lambda: dense(
+        mapped = system.cached(("log map", tuple(columns), n, compiling()), lambda: DenseCall(
             evaluated.map("logged_map", "serial", n, [3], [])))
-        y = call_dense(mapped, t, xs, zs, recorded[0][4], es)[0].T
+        y = mapped(t, xs, zs, recorded[0][4], es)[0].T
     else:
         y = evaluated.map(n)(t, xs, zs, ps, es).full().T
     return t.reshape(-1), y.reshape(n, -1), columns, (xs, zs, es, ps)
