@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import cli_env, hrisim_cli
+from conftest import TESTS, cli_env, hrisim_cli
 from hrisim.analysis import metrics
 
 import hrisim
@@ -304,3 +304,15 @@ def test_monte_carlo_signal_bands_are_percentiles_of_the_replicates_and_resume(t
     for old, new in ((removed, arrays(out / "points" / "000005.npz")),
                      (before, arrays(out / "plots" / "signal_band_observer.K_I_20.npz"))):
         assert old.keys() == new.keys() and all(np.array_equal(old[k], new[k]) for k in old)
+
+
+def test_a_pool_worker_that_dies_takes_only_its_own_point(tmp_path):
+    levels = [0.0, 0.1, 1.0, 0.2, 0.3, 0.4]  # the third point's worker exits, every time
+    df = hrisim.sweep(TESTS / "diagrams" / "worker_exit.yaml", grid={"level.value": levels},
+                      trust=True,
+                      metrics=["peak_force:signal=f.y"], out=tmp_path / "s",
+                      executor=ProcessPool(2, chunk=2))
+    assert df["status"].tolist() == ["ok", "ok", "failed", "ok", "ok", "ok"]
+    assert "its worker died on each of 2 tries" in df.loc[2, "message"]
+    assert df["peak_force"].drop(index=2).tolist() == pytest.approx(
+        [v for v in levels if v < 0.5])

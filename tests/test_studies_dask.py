@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import textwrap
 
 import numpy as np
 import pandas as pd
@@ -92,19 +91,8 @@ def test_one_executor_at_a_time(tmp_path):
 
 
 def test_a_point_whose_worker_dies_on_every_try_is_recorded_failed(cluster, tmp_path):
-    diagram = tmp_path / "exits.yaml"
-    diagram.write_text(textwrap.dedent("""
-        blocks:
-          level: {type: Constant, value: 0.0}
-          f:
-            type: PythonFunction
-            function: worker_exit:exit_above_half
-            inputs: {u: 1}
-            outputs: {y: 1}
-        connections: [level.y -> f.u]
-        solver: {t_end: 0.1, log_step: 10 ms}
-        """))
-    df = hrisim.sweep(diagram, grid={"level.value": [0.0, 1.0, 0.25]}, trust=True,
+    df = hrisim.sweep(TESTS / "diagrams" / "worker_exit.yaml", trust=True,
+                      grid={"level.value": [0.0, 1.0, 0.25]},
                       metrics=["peak_force:signal=f.y"], out=tmp_path / "s",
                       executor=DaskCluster(cluster.scheduler.address, chunk=1))
     assert df["status"].tolist() == ["ok", "failed", "ok"]

@@ -23,7 +23,7 @@ from collections.abc import Iterable, Iterator
 
 from .batch import task_groups
 from .bundle import bundle_of, run_bundled
-from .points import Finished, Task, record
+from .points import Finished, Task, record, worker_died
 
 RETRIES = 1  # submissions of a group after the first, when its worker died
 IN_FLIGHT = 2  # groups per worker thread: the next one waits on the scheduler, not the client
@@ -157,8 +157,9 @@ def _worker_lost(exc: Exception) -> bool:
 
 def _failed(task: Task, exc: Exception, attempt: int) -> Finished:
     """The point ``task`` recorded as failed because its group could not run."""
-    lost = f"its worker died on each of {attempt + 1} tries: " if _worker_lost(exc) else ""
+    if _worker_lost(exc):
+        return worker_died(task, exc, attempt + 1)
     try:
-        raise RuntimeError(f"{lost}{type(exc).__name__}: {exc}") from exc
+        raise RuntimeError(f"{type(exc).__name__}: {exc}") from exc
     except RuntimeError as failure:
         return record(task, None, [], {}, failure, 0.0)

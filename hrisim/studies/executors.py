@@ -12,13 +12,15 @@ batches where the runs allow it).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import itertools
 import multiprocessing
 import os
 from collections.abc import Iterable, Iterator
+from concurrent.futures.process import BrokenProcessPool
 from typing import Protocol
 
 from .batch import run_group, task_groups
-from .points import Finished, Task, run_point
+from .points import Finished, Task, run_point, worker_died
 
 
 class Executor(Protocol):
@@ -43,7 +45,13 @@ class ProcessPool:
     """A pool of ``workers`` processes (default: the cores), each given up to ``chunk``
     points of one parameter point at a time (its loaded diagram is reused). At most two
     chunks per worker are in flight, so memory stays bounded however many points the study
-    has."""
+    has.
+
+    A worker that dies (a crash in native code, ``os._exit``) breaks the pool and every
+    chunk in flight with it. Those points run again one by one, each alone in a pool of
+    one worker, so that a death is the point's own: a point whose worker dies again is
+    recorded as failed; the others finish, and the study goes on in a new pool.
+    """
 
     name = "process-pool"
 
@@ -52,16 +60,61 @@ class ProcessPool:
         self.chunk = chunk
 
     def run(self, tasks: Iterable[Task]) -> Iterator[Finished]:
-        context = multiprocessing.get_context("spawn")  # no inherited CasADi or plot state
-        pending: set[cf.Future] = set()
-        with cf.ProcessPoolExecutor(self.workers, mp_context=context) as pool:
-            for group in task_groups(tasks, self.chunk):
-                if len(pending) >= 2 * self.workers:
-                    done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                    yield from (row for f in done for row in f.result())
-                pending.add(pool.submit(run_group, group))
-            for future in cf.as_completed(pending):
-                yield from future.result()
+        groups = task_groups(tasks, self.chunk)
+        while lost := (yield from self._until_broken(groups)):
+            yield from _one_by_one(lost)
+
+    def _until_broken(self, groups: Iterator[list[Task]]):
+        """Run ``groups`` and yield their points; return the tasks in flight when a worker
+        died (nothing when every group finished)."""
+        pending: dict[cf.Future, list[Task]] = {}
+        with _pool(self.workers) as pool:
+            for group in itertools.chain(groups, [None]):
+                while pending and (group is None or len(pending) >= 2 * self.workers):
+                    done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                    for future in done:
+                        if isinstance(future.exception(), BrokenProcessPool):
+                            return (group or []) + (yield from _salvage(pending))
+                        del pending[future]
+                        yield from future.result()
+                if group is not None:
+                    try:
+                        pending[pool.submit(run_group, group)] = group
+                    except BrokenProcessPool:
+                        return group + (yield from _salvage(pending))
+        return []
+
+
+def _salvage(pending: dict[cf.Future, list[Task]]):
+    """Yield the points of the chunks that finished before the pool broke; return the
+    tasks of the others."""
+    lost = []
+    for future, group in pending.items():
+        if isinstance(future.exception(), BrokenProcessPool):
+            lost += group
+        else:
+            yield from future.result()
+    return lost
+
+
+def _one_by_one(tasks: list[Task]) -> Iterator[Finished]:
+    """Each of ``tasks`` alone in a pool of one worker (a new one after each death)."""
+    remaining = list(tasks)
+    while remaining:
+        with _pool(1) as pool:
+            while remaining:
+                try:
+                    rows = pool.submit(run_group, remaining[0:1]).result()
+                except BrokenProcessPool as exc:
+                    yield worker_died(remaining.pop(0), exc, tries=2)
+                    break
+                remaining.pop(0)
+                yield from rows
+
+
+def _pool(workers: int) -> cf.ProcessPoolExecutor:
+    context = multiprocessing.get_context("spawn")  # no inherited CasADi or plot state
+    return cf.ProcessPoolExecutor(workers, mp_context=context)
 
 
 def choose(workers: int | None, scheduler: str | None = None,

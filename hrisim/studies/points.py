@@ -127,6 +127,16 @@ def run_point(task: Task) -> Finished:
     return record(task, d, specs, seeds, outcome, time.perf_counter() - start)
 
 
+def worker_died(task: Task, exc: BaseException, tries: int) -> Finished:
+    """The point ``task`` recorded as failed: the process running it died on every one of
+    its ``tries`` (``exc`` is how the executor learned of it)."""
+    try:
+        raise RuntimeError(f"its worker died on each of {tries} tries: "
+                           f"{type(exc).__name__}: {exc}") from exc
+    except RuntimeError as failure:
+        return record(task, None, [], {}, failure, 0.0)
+
+
 def record(task: Task, d, specs, seeds: dict, outcome, wall_time: float) -> Finished:
     """The finished point of ``task`` from its run's Result, or from the exception that
     stopped it (then with status failed, the message and where it was raised)."""
