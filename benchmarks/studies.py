@@ -7,7 +7,8 @@
 - (c) the compiled batch in one process (one core) and in a process pool on all cores;
 - (d) a Dask LocalCluster of 2 workers (compiled), its start included, and the same cluster
   already running (as ``--scheduler`` finds one);
-- (e) the process pool of 2 (compiled; and interpreted, as before compilation).
+- (e) the process pool of 2 (compiled; and interpreted, as before compilation);
+- (d) against (e) again, in pairs run one right after the other (the median of 5 ratios).
 
 Each study's time is the executor's wall time from ``study.json`` (running and writing the
 points, not drawing the study's figures); CPU seconds are this process's (a, b, c one core).
@@ -108,6 +109,20 @@ def speed_case(n: int = 256, t_end: float = 10.0) -> dict:
     return rows
 
 
+def dask_against_pool_case(pairs: int = 5, n: int = 256, t_end: float = 10.0) -> dict:
+    """(d) / (e) measured ``pairs`` times, one right after the other, so that both see the
+    same load on the machine: the median ratio and its range."""
+    import statistics
+
+    from hrisim.studies import ProcessPool
+    from hrisim.studies.cluster import DaskCluster
+
+    ratios = [_study(n, t_end, DaskCluster(local=2), True)["s"] /
+              _study(n, t_end, ProcessPool(2), True)["s"] for _ in range(pairs)]
+    return {"pairs": pairs, "median (d) / (e)": statistics.median(ratios),
+            "lowest": min(ratios), "highest": max(ratios)}
+
+
 def _running_cluster(n: int, t_end: float) -> dict:
     """(d) on a LocalCluster started before the clock runs, reached by its address."""
     from hrisim.studies.cluster import DaskCluster, local_cluster
@@ -201,6 +216,7 @@ def main() -> None:
     args = parser.parse_args()
     results = {"cvodes": cvodes_case(),
                "speed": speed_case(args.seeds, args.t_end),
+               "(d) against (e)": dask_against_pool_case(5, args.seeds, args.t_end),
                "batch size": batch_sizes_case(32, args.t_end),
                "memory": memory_case(args.memory_points)}
     sys.path.insert(0, str(Path(__file__).resolve().parent))

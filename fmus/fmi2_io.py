@@ -30,7 +30,7 @@ class Fmi2Instance(FmiInstance):
 
         if not hasattr(self, "_callbacks"):
             def logger(env, instance, status, category, message):
-                self._log_message(status, category, message)
+                self.log.message(status, category, message)
 
             callbacks = fmi2CallbackFunctions()
             callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -53,7 +53,7 @@ class Fmi2Instance(FmiInstance):
     def _values_call(self, function: str, group) -> tuple:
         return group.refs, group.n_refs, group.pointer
 
-    def _discrete_update(self):
+    def discrete_update(self):
         from fmpy.fmi2 import fmi2EventInfo
 
         info = fmi2EventInfo()

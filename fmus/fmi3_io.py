@@ -33,7 +33,7 @@ class Fmi3Instance(FmiInstance):
 
     def _instantiate(self, fmu) -> None:
         def logger(env, status, category, message):
-            self._log_message(status, category, message)
+            self.log.message(status, category, message)
 
         fmu.instantiate(logMessage=logger)
 
@@ -53,7 +53,7 @@ class Fmi3Instance(FmiInstance):
         self.call("GetBinary", ref, 1, size, value, 1)
         return ctypes.string_at(value[0], size[0]) if size[0] else b""
 
-    def _discrete_update(self):
+    def discrete_update(self):
         more, terminate, nominals, changed, defined = (ctypes.c_bool() for _ in range(5))
         next_time = ctypes.c_double()
         self.call("UpdateDiscreteStates", *(ctypes.byref(a) for a in (

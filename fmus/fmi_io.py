@@ -18,7 +18,6 @@ import logging
 import shutil
 import warnings
 import weakref
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,7 +29,6 @@ from .exchange import typed_groups
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _FMI_WARNING = 1
 _LOG_LINES = 20
-_EVENT_ITERATIONS = 1000
 _logger = logging.getLogger("hrisim.fmus")
 
 
@@ -61,13 +59,25 @@ class FmuCallError(ParamError):
         self.status = status
 
 
-@dataclass
-class EventUpdate:
-    """The outcome of the event iteration (fmi2NewDiscreteStates / fmi3UpdateDiscreteStates)."""
+class FmuLog:
+    """What one FMU block's instance logged: the last lines, which a failed call quotes,
+    and the callback that passes each message to the user."""
 
-    states_changed: bool  # valuesOfContinuousStatesChanged, at any iteration
-    next_time: float | None  # nextEventTime, when defined
-    terminate: bool  # terminateSimulation
+    def __init__(self, block: str):
+        self.block = block
+        self.lines: collections.deque[str] = collections.deque(maxlen=_LOG_LINES)
+
+    def message(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        """The logger callback: keep the line for error reports and pass it to the user."""
+        text = message.decode(errors="replace") if message else ""
+        cat = category.decode(errors="replace") if category else ""
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        line = f"[{label}] {cat}: {text}"
+        self.lines.append(line)
+        if status >= _FMI_WARNING:
+            warnings.warn(f"FMU '{self.block}' {line}", FmuLogWarning, stacklevel=2)
+        else:
+            _logger.info("FMU '%s' %s", self.block, line)
 
 
 def _cleanup(holder: dict, unzip_dir: str, free_instance: str) -> None:
@@ -132,12 +142,12 @@ class FmiInstance:
         self._x_ptr, self._dx_ptr, self._g_ptr = (a.ctypes.data_as(double_p)
                                                   for a in (self.x, self.dx, self.g))
         self._holder: dict = {}
-        self._log: collections.deque[str] = collections.deque(maxlen=_LOG_LINES)
+        self.log = FmuLog(block)
         self._c = None
 
     # -- what each FMI version provides --------------------------------------------------------
     def _instantiate(self, fmu) -> None:
-        """Instantiate ``fmu`` with the logger of :meth:`_log_message`."""
+        """Instantiate ``fmu`` with the logger callback :meth:`FmuLog.message`."""
         raise NotImplementedError
 
     def _enter_initialization(self, t0: float) -> None:
@@ -147,7 +157,7 @@ class FmiInstance:
         """The arguments after the instance of fmiXGet/Set<type> for ``group``."""
         raise NotImplementedError
 
-    def _discrete_update(self) -> tuple[bool, bool, bool, float | None]:
+    def discrete_update(self) -> tuple[bool, bool, bool, float | None]:
         """One call of the event iteration: (more needed, terminate, states changed, next
         event time or None)."""
         raise NotImplementedError
@@ -188,25 +198,13 @@ class FmiInstance:
         self._getters = [(self._fn[f"{self.PREFIX}Get{g.type.suffix}"], g,
                           self._values_call("get", g)) for g in self._outputs]
 
-    def _log_message(self, status: int, category: bytes | None, message: bytes | None) -> None:
-        """The logger callback: keep the line for error reports and pass it to the user."""
-        text = message.decode(errors="replace") if message else ""
-        cat = category.decode(errors="replace") if category else ""
-        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        line = f"[{label}] {cat}: {text}"
-        self._log.append(line)
-        if status >= _FMI_WARNING:
-            warnings.warn(f"FMU '{self.block}' {line}", FmuLogWarning, stacklevel=2)
-        else:
-            _logger.info("FMU '%s' %s", self.block, line)
-
     # -- calls ---------------------------------------------------------------------------------
     def fail(self, function: str, status, param: str = "path"):
         """Raise the `FmuCallError` of a failed call, citing the block parameter ``param``."""
         fix = {"start_values": "check the start values against 'hrisim fmu check FILE'"}.get(
             param, "see the FMU's log above")
         raise FmuCallError(self.param_names.get(param, param), self.block, function, status,
-                           list(self._log), fix)
+                           list(self.log.lines), fix)
 
     def call(self, function: str, *args, param: str = "path", label: str | None = None):
         """Call ``<prefix><function>`` on the instance; raise when it fails."""
@@ -224,7 +222,7 @@ class FmiInstance:
         fmu = self._holder["fmu"]
         if fmu.component is not None:  # a run that was not stopped
             self.free()
-        self._log.clear()
+        self.log.lines.clear()
         try:
             self._instantiate(fmu)
         except Exception:
@@ -303,18 +301,6 @@ class FmiInstance:
         raise NotImplementedError
 
     # -- Model Exchange ------------------------------------------------------------------------
-    def update_discrete_states(self) -> EventUpdate:
-        """The event iteration, until no new discrete states are needed or the FMU asks to
-        terminate."""
-        changed = False
-        for _ in range(_EVENT_ITERATIONS):
-            more, terminate, states_changed, next_time = self._discrete_update()
-            changed |= states_changed
-            if terminate or not more:
-                return EventUpdate(changed, next_time, terminate)
-        self.fail(f"{self.DISCRETE_UPDATE} (no fixed point after {_EVENT_ITERATIONS} "
-                  "iterations)", 0)
-
     def enter_event_mode(self) -> None:
         self.call("EnterEventMode")
 

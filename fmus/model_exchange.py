@@ -30,6 +30,7 @@ states jump at such an event is refused, as the integrator's state would be stal
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,6 +38,30 @@ from hrisim.core.block import ParamError
 from hrisim.core.errors import SimulationError
 
 from .fmi_io import FmuLogWarning
+
+_EVENT_ITERATIONS = 1000
+
+
+@dataclass
+class EventUpdate:
+    """The outcome of the event iteration (fmi2NewDiscreteStates / fmi3UpdateDiscreteStates)."""
+
+    states_changed: bool  # valuesOfContinuousStatesChanged, at any iteration
+    next_time: float | None  # nextEventTime, when defined
+    terminate: bool  # terminateSimulation
+
+
+def update_discrete_states(binary) -> EventUpdate:
+    """The event iteration of ``binary`` (an FmiInstance in event mode), until no new
+    discrete states are needed or the FMU asks to terminate."""
+    changed = False
+    for _ in range(_EVENT_ITERATIONS):
+        more, terminate, states_changed, next_time = binary.discrete_update()
+        changed |= states_changed
+        if terminate or not more:
+            return EventUpdate(changed, next_time, terminate)
+    binary.fail(f"{binary.DISCRETE_UPDATE} (no fixed point after {_EVENT_ITERATIONS} "
+                "iterations)", 0)
 
 
 class ModelExchange:
@@ -46,7 +71,7 @@ class ModelExchange:
     def start_model_exchange(self, t0: float) -> None:
         """After initialisation: the event iteration, then continuous-time mode."""
         binary = self._binary
-        update = binary.update_discrete_states()
+        update = update_discrete_states(binary)
         if update.terminate:
             binary.fail(f"{binary.DISCRETE_UPDATE} (the FMU asked to terminate at the start)",
                         0)
@@ -153,7 +178,7 @@ class ModelExchange:
         binary = self._binary
         binary.enter_event_mode()
         binary.set_inputs()
-        update = binary.update_discrete_states()
+        update = update_discrete_states(binary)
         self._next_time = update.next_time
         if update.terminate:
             binary.read_outputs()  # the values it ends with
