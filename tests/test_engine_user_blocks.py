@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import diagram, hrisim_process
+from conftest import TESTS, diagram, hrisim_process
 
 from hrisim.core.block import Block, Param, Port
 from hrisim.core.diagram import load
@@ -81,6 +81,44 @@ def test_imports_key_registers_blocks_in_a_fresh_process(tmp_path):
     assert done.returncode == 0, done.stderr
     with np.load(out / "signals.npz") as z:
         np.testing.assert_allclose(z["affine.out"][:, 0], 6 * z["time"] - 1, atol=1e-12)
+
+
+def test_a_module_next_to_the_diagram_is_found_by_type_and_by_function(write, tmp_path):
+    write("near_the_diagram.py", """
+        from hrisim.core.block import Block, Port
+
+        class Halved(Block):
+            type_name = "NearHalved"
+            params = {}
+
+            def declare(self):
+                self.d.inputs = {"in": Port(1)}
+                self.d.outputs = {"out": Port(1)}
+
+            def output(self, t, x, z, u, p):
+                return {"out": u["in"] / 2}
+
+        def squared(t, u):
+            return {"y": u ** 2}
+        """)
+    path = write("near.yaml", """
+        blocks:
+          ramp: {type: Ramp, slope: 2.0}
+          half: {type: near_the_diagram.Halved}
+          sq:
+            type: PythonFunction
+            function: near_the_diagram:squared
+            inputs: {u: 1}
+            outputs: {y: 1}
+        connections: [ramp.y -> half.in, half.out -> sq.u]
+        solver: {t_end: 1.0, log_step: 0.1 s, method: scipy}
+        """)
+    out = tmp_path / "res"  # a fresh process started elsewhere: the folder is not on the path
+    done = hrisim_process("run", str(path), "--out", str(out), "--no-plots", "--trust",
+                          "--log", "all", cwd=TESTS.parent)
+    assert done.returncode == 0, done.stderr
+    with np.load(out / "signals.npz") as z:
+        np.testing.assert_allclose(z["sq.y"][:, 0], z["time"] ** 2, atol=1e-12)  # (2 t / 2)^2
 
 
 def test_without_imports_the_type_is_unknown_in_a_fresh_process(write):

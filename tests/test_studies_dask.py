@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
+import textwrap
 
 import numpy as np
 import pandas as pd
@@ -117,3 +119,28 @@ def test_a_cluster_of_threaded_default_workers_is_advised_and_gives_the_same_tab
     assert "MALLOC_TRIM_THRESHOLD_" in said and "profile.enabled" in said
     pd.testing.assert_frame_equal(_table(remote), _table(_study(tmp_path / "local",
                                                                 PointByPoint())))
+
+
+def test_a_later_study_runs_its_own_copy_of_a_module_on_a_long_lived_worker(cluster, tmp_path):
+    module = tmp_path / "gain_of_study.py"
+    (tmp_path / "scaled.yaml").write_text(textwrap.dedent("""
+        blocks:
+          level: {type: Constant, value: 1.0}
+          f:
+            type: PythonFunction
+            function: gain_of_study:scaled
+            inputs: {u: 1}
+            outputs: {y: 1}
+        connections: [level.y -> f.u]
+        solver: {t_end: 0.1, log_step: 10 ms}
+        """))
+    peaks = []
+    for gain in (2.0, 3.0):  # the user edits the module between two studies
+        module.write_text(f"def scaled(t, u):\n    return {{'y': {gain} * u}}\n")
+        sys.modules.pop("gain_of_study", None)  # as a new hrisim command would start
+        df = hrisim.sweep(tmp_path / "scaled.yaml", grid={"level.value": [1.0, 2.0]},
+                          trust=True, metrics=["peak_force:signal=f.y"],
+                          out=tmp_path / f"s{gain}",
+                          executor=DaskCluster(cluster.scheduler.address, chunk=1))
+        peaks.append(df["peak_force"].tolist())
+    assert peaks == [[2.0, 4.0], [3.0, 6.0]]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import sys
 
@@ -28,12 +29,19 @@ def import_module(path: str, folder=None) -> None:
     """Import a user's module so that the blocks it registers become available; ``folder``
     (the diagram's) is searched first.  Runs the module's code: the caller has the user's
     consent (:mod:`hrisim.core.trust`)."""
-    if folder is None:
+    with searched_first(folder):
         importlib.import_module(path)
+
+
+@contextlib.contextmanager
+def searched_first(folder=None):
+    """Within the block, modules are looked for in ``folder`` (the diagram's) first."""
+    if folder is None:
+        yield
         return
     sys.path.insert(0, str(folder))
     try:
-        importlib.import_module(path)
+        yield
     finally:
         sys.path.remove(str(folder))
 

@@ -205,6 +205,13 @@ def _trust_inside(trust: Trust, root: Path) -> dict:
 # -- on the worker -----------------------------------------------------------------------------
 @contextlib.contextmanager
 def _modules_from(root: Path, folders: tuple[str, ...]):
+    """Within the block the bundle's folders are searched first for modules, and none of
+    those an earlier bundle gave this process is kept (a long-lived worker would otherwise
+    run the first study's copy of a module under a later study's name)."""
+    earlier = tuple(f"{other}{os.sep}" for other in _unpacked.values() if other != root)
+    for name, module in list(sys.modules.items()):
+        if (getattr(module, "__file__", None) or "").startswith(earlier):
+            del sys.modules[name]
     paths = [str(root / f) for f in folders]
     sys.path[:0] = paths
     try:
