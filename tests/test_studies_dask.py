@@ -4,6 +4,7 @@ the trust decision with them, and workers that die."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -144,3 +145,47 @@ def test_a_later_study_runs_its_own_copy_of_a_module_on_a_long_lived_worker(clus
                           executor=DaskCluster(cluster.scheduler.address, chunk=1))
         peaks.append(df["peak_force"].tolist())
     assert peaks == [[2.0, 4.0], [3.0, 6.0]]
+
+
+@pytest.mark.parametrize("address, said", [
+    ("foo", "not a scheduler's address"),
+    ("tcp://127.0.0.1:1", "no Dask scheduler answers there within 1 s"),
+    (None, "the scheduler there has no worker")])
+def test_a_scheduler_that_cannot_take_the_study_is_refused_before_anything_is_written(
+        address, said, tmp_path, monkeypatch):
+    import hrisim.studies.cluster as cluster_module
+
+    monkeypatch.setattr(cluster_module, "CONNECT_S", 1)
+    with distributed.LocalCluster(n_workers=0, dashboard_address=None) as idle:
+        result = hrisim_cli("sweep", COLLISION, "--seeds", "2", "--t-end", "0.1",
+                            "--scheduler", address or idle.scheduler_address,
+                            "--out", tmp_path / "s")
+    assert result.exit_code == 2, result.output
+    assert "--scheduler" in result.output and said in result.output
+    assert "fix: " in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_lost_scheduler_stops_the_study_with_its_finished_points_kept_for_resume(tmp_path):
+    import dask
+
+    from hrisim.studies.points import StudyInterrupted
+
+    doomed = local_cluster(1)
+
+    class SchedulerGoneAfterTheFirstPoint(DaskCluster):
+        def run(self, tasks):
+            for k, finished in enumerate(super().run(tasks)):
+                if k == 0:
+                    doomed.close()
+                yield finished
+
+    with pytest.raises(StudyInterrupted, match="(?s)lost the Dask scheduler.*--resume"), \
+            dask.config.set({"distributed.comm.timeouts.connect": "2s"}):  # gives up sooner
+        _study(tmp_path / "s", SchedulerGoneAfterTheFirstPoint(doomed.scheduler_address,
+                                                               chunk=1))
+    kept = [json.loads(p.read_text()) for p in (tmp_path / "s" / "points").glob("0*.json")]
+    assert kept and {row["status"] for row in kept} == {"ok"}  # no point blamed for it
+    resumed = _study(tmp_path / "s", PointByPoint(), resume=True)
+    pd.testing.assert_frame_equal(_table(resumed), _table(_study(tmp_path / "local",
+                                                                 PointByPoint())))

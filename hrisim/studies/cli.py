@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import sys
 from pathlib import Path
 
 import click
 
 from ..core.errors import DiagramError
+from .points import StudyInterrupted
 
 
 def _pairs(texts, option: str) -> list[tuple[str, str]]:
@@ -64,7 +67,7 @@ def sweep(source, variant, sets, grid, zips, randoms, samples, seeds, seed, metr
           keep_signals, bands, no_bands):
     """Run SOURCE (a diagram, or a study file naming one) over a space of parameters and
     noise seeds; one row of metrics per point."""
-    from ..cli import EXIT_INVALID, _fail
+    from ..cli import EXIT_FAILED, EXIT_INVALID, _fail
     from ..core.loader import parse_override
     from . import sweep as run_sweep
 
@@ -79,22 +82,47 @@ def sweep(source, variant, sets, grid, zips, randoms, samples, seeds, seed, metr
         if len(given) > 1:
             raise click.BadParameter(f"{' and '.join(given)} choose two executors: give one",
                                      param_hint=given[1])
-        df = run_sweep(None if is_study else source, study=source if is_study else None,
-                       out=out_dir, variant=variant,
-                       set=dict(parse_override(s) for s in sets) or None,
-                       grid=dict(grid_axes) or None, zip=dict(zip_axes) or None,
-                       random=dict(_pairs(randoms, "--random")) or None, samples=samples,
-                       seeds=seeds, seed=seed or 0, metrics=list(metric_specs) or None,
-                       t_end=t_end, method=method, workers=workers, scheduler=scheduler,
-                       dask_local=dask_local, resume=resume, keep_signals=keep_signals,
-                       progress=None, bands=False if no_bands else list(bands) or None,
-                       compile=compile_native)
+        with _dask_logs_silenced(bool(scheduler or dask_local)):
+            df = run_sweep(None if is_study else source, study=source if is_study else None,
+                           out=out_dir, variant=variant,
+                           set=dict(parse_override(s) for s in sets) or None,
+                           grid=dict(grid_axes) or None, zip=dict(zip_axes) or None,
+                           random=dict(_pairs(randoms, "--random")) or None,
+                           samples=samples, seeds=seeds, seed=seed or 0,
+                           metrics=list(metric_specs) or None, t_end=t_end, method=method,
+                           workers=workers, scheduler=scheduler, dask_local=dask_local,
+                           resume=resume, keep_signals=keep_signals, progress=None,
+                           bands=False if no_bands else list(bands) or None,
+                           compile=compile_native)
     except DiagramError as exc:
         _fail(exc, EXIT_INVALID)
+    except StudyInterrupted as exc:
+        _fail(exc, EXIT_FAILED)
     failed = int((df["status"] != "ok").sum())
     click.echo(f"{len(df)} points ({failed} failed) -> {Path(out_dir) / 'index.html'}")
     if failed:
         sys.exit(1)
+
+
+@contextlib.contextmanager
+def _dask_logs_silenced(dask: bool):
+    """Within the block (a study on Dask), Dask's and tornado's loggers are quiet: their
+    tracebacks of a lost worker or scheduler would bury what the study reports of it."""
+    if not dask:
+        yield
+        return
+    import distributed  # noqa: F401  (its loggers exist, at the levels it sets, once imported)
+
+    loggers = [logging.getLogger(name) for name in list(logging.root.manager.loggerDict)
+               if name.partition(".")[0] in ("distributed", "tornado")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 def _is_study(path: Path) -> bool:

@@ -20,12 +20,14 @@ import contextlib
 import os
 import warnings
 from collections.abc import Iterable, Iterator
+from concurrent.futures import CancelledError
 
 from .batch import task_groups
 from .bundle import bundle_of, run_bundled
-from .points import Finished, Task, record, worker_died
+from .points import Finished, StudyInterrupted, Task, record, worker_died
 
 RETRIES = 1  # submissions of a group after the first, when its worker died
+CONNECT_S = 10  # how long --scheduler waits for the scheduler to answer
 IN_FLIGHT = 2  # groups per worker thread: the next one waits on the scheduler, not the client
 
 # How the LocalCluster of ``--dask-local`` starts (:func:`local_cluster`). The scheduler
@@ -51,17 +53,50 @@ class DaskCluster:
         self.scheduler, self.local, self.chunk = scheduler, local, chunk
         self.workers = local
 
+    def check(self) -> None:
+        """Refuse, before the study writes anything, a scheduler that cannot be reached."""
+        if not self.scheduler:
+            return
+        from distributed import Client
+
+        from ..core.errors import DiagramError, Problem
+        from ..core.trust import COMMAND_LINE
+
+        try:
+            with Client(self.scheduler, timeout=CONNECT_S) as client:
+                try:
+                    client.wait_for_workers(1, timeout=CONNECT_S)
+                    return
+                except TimeoutError:
+                    problem = ("the scheduler there has no worker (none joined within "
+                               f"{CONNECT_S} s)")
+        except ValueError as exc:
+            problem = f"not a scheduler's address ({exc})"
+        except (OSError, TimeoutError) as exc:
+            problem = f"no Dask scheduler answers there within {CONNECT_S} s ({exc})"
+        raise DiagramError([Problem(
+            COMMAND_LINE, None, f"--scheduler {self.scheduler}", problem,
+            "give the address 'dask scheduler' prints (tcp://HOST:PORT) once it and its "
+            "workers ('dask worker ADDRESS --nthreads 1') run, or start a cluster for the "
+            "study with --dask-local N")])
+
     def run(self, tasks: Iterable[Task]) -> Iterator[Finished]:
         tasks = list(tasks)
         if not tasks:
             return
         bundle = bundle_of(tasks)
         with self._client() as client:
-            # A task's result, not scattered data: the scheduler computes it again when the
-            # worker holding it dies. Held by every worker, so that it draws no group to one.
-            shipped = client.submit(_arrived, bundle, pure=False)
-            client.replicate([shipped])
-            yield from self._run(client, shipped, tasks)
+            try:
+                # A task's result, not scattered data: the scheduler computes it again when
+                # the worker holding it dies. Held by every worker: it draws no group to one.
+                shipped = client.submit(_arrived, bundle, pure=False)
+                client.replicate([shipped])
+                yield from self._run(client, shipped, tasks)
+            except (OSError, CancelledError) as exc:  # the scheduler, not a worker, is gone
+                raise StudyInterrupted(
+                    f"lost the Dask scheduler at {client.scheduler.address} "
+                    f"({type(exc).__name__}: {exc}); the points that finished are written: "
+                    "run the study again with --resume to run the others") from exc
 
     def _run(self, client, bundle, tasks: list[Task]) -> Iterator[Finished]:
         """:data:`IN_FLIGHT` groups per worker thread, so that a worker that dies takes only
@@ -87,6 +122,8 @@ class DaskCluster:
             group, attempt = tries.pop(future)
             try:
                 yield from future.result()
+            except CancelledError:
+                raise  # the scheduler is gone: no point is recorded failed for it
             except Exception as exc:  # the worker died under it, or the group could not run
                 if attempt < RETRIES and _worker_lost(exc):
                     submit(group, attempt + 1)

@@ -30,6 +30,12 @@ class Executor(Protocol):
         """Run every task; yield each finished point as it finishes."""
 
 
+def check(executor: Executor) -> None:
+    """The executor's own check, if it has one (e.g. a scheduler that answers), made
+    before the study writes anything."""
+    getattr(executor, "check", lambda: None)()
+
+
 class PointByPoint:
     """Every point in this process, one after the other."""
 

@@ -30,6 +30,11 @@ from .measures import MetricSpec, evaluate, signals_for
 from .space import Point, noise_seed
 
 
+class StudyInterrupted(RuntimeError):
+    """The study's executor cannot go on (it lost its cluster): the points that finished
+    are written, and ``--resume`` runs the others."""
+
+
 @dataclass(frozen=True)
 class Task:
     """What a worker needs to run one point."""

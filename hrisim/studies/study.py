@@ -18,7 +18,7 @@ from ..core.compiled import available
 from ..core.errors import DiagramError, Problem
 from ..core.trust import Trust, decide
 from .bands import band_file, default_bands
-from .executors import Executor, choose
+from .executors import Executor, check, choose
 from .measures import MetricSpec
 from .points import Task, point_file, write_finished
 from .space import Space
@@ -91,8 +91,9 @@ def run(study: Study, out: str | Path, executor: Executor | None = None, resume=
     points = study.space.points()
     trusted = decide(trust)
     bands = default_bands(study, trusted)
-    done = _prepare(study, out, resume, keep_signals, bands)
     executor = executor or choose(None)
+    check(executor)
+    done = _prepare(study, out, resume, keep_signals, bands)
     decision = trusted.to_json()
     native = available() if compile is None else bool(compile)
     tasks = (Task(str(study.diagram.resolve()), study.variant, tuple(study.sets.items()), p,
