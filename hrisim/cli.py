@@ -18,6 +18,7 @@ from .core.units import UnitError, parse
 EXIT_INVALID = 2
 EXIT_FAILED = 1
 EXIT_UNTRUSTED = 3
+EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
 
 
 def _fail(exc: Exception, code: int) -> None:

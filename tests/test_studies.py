@@ -316,3 +316,27 @@ def test_a_pool_worker_that_dies_takes_only_its_own_point(tmp_path):
     assert "its worker died on each of 2 tries" in df.loc[2, "message"]
     assert df["peak_force"].drop(index=2).tolist() == pytest.approx(
         [v for v in levels if v < 0.5])
+
+
+def test_ctrl_c_in_a_study_says_how_many_points_are_kept_and_resume_finishes_it(
+        tmp_path, monkeypatch):
+    import hrisim.studies.study as study_module
+
+    written = study_module.write_finished
+
+    def interrupted_at_the_third(out, finished):
+        if len(list((out / "points").glob("0*.json"))) == 2:
+            raise KeyboardInterrupt
+        return written(out, finished)
+
+    args = ["sweep", COLLISION, "--grid", "observer.K_I=5,10,20,40", "--t-end", "0.2",
+            "--metric", "peak_force:signal=observer.r", "--workers", "1", "--no-bands",
+            "--out", tmp_path / "s"]
+    monkeypatch.setattr(study_module, "write_finished", interrupted_at_the_third)
+    stopped = hrisim_cli(*args)
+    assert stopped.exit_code == 130
+    assert "interrupted: 2 points are written" in stopped.output and "--resume" in stopped.output
+    assert not (tmp_path / "s" / "results.csv").exists()
+    monkeypatch.setattr(study_module, "write_finished", written)
+    assert hrisim_cli(*args, "--resume").exit_code == 0
+    assert len(pd.read_csv(tmp_path / "s" / "results.csv")) == 4

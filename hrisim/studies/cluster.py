@@ -17,6 +17,7 @@ its own ``distributed.scheduler.allowed-failures``.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import warnings
 from collections.abc import Iterable, Iterator
@@ -151,7 +152,8 @@ def local_cluster(workers: int):
 
     with dask.config.set(CLUSTER_CONFIG):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, config=WORKER_CONFIG)
+                            dashboard_address=None, config=WORKER_CONFIG,
+                            silence_logs=logging.ERROR)  # the study reports what went wrong
 
 
 def _advise(client) -> None:
