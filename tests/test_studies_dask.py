@@ -105,14 +105,20 @@ def test_a_point_whose_worker_dies_on_every_try_is_recorded_failed(cluster, tmp_
 
 def test_the_workers_started_for_a_study_keep_mallocs_thresholds_and_run_no_profiler(
         cluster, tmp_path, recwarn):
-    assert set(cluster.run(_worker_settings).values()) == {(None, False)}
+    inherited = os.environ.get("MALLOC_TRIM_THRESHOLD_")  # yours, if you set it: not Dask's
+    assert set(cluster.run(_worker_settings).values()) == {(inherited, False)}
     _study(tmp_path / "s", DaskCluster(cluster.scheduler.address), grid={"observer.K_I": [5]})
     assert not [w for w in recwarn.list if "cluster's workers" in str(w.message)]
 
 
-def test_a_cluster_of_threaded_default_workers_is_advised_and_gives_the_same_table(tmp_path):
+def test_a_cluster_of_threaded_default_workers_is_advised_and_gives_the_same_table(
+        tmp_path, monkeypatch):
+    # a nanny writes Dask's MALLOC_TRIM_THRESHOLD_ into this process's environment too,
+    # where the later clusters' workers would inherit it: restored at the end
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "")
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
-                                  dashboard_address=None) as default:
+                                  dashboard_address=":0") as default:
         with pytest.warns(UserWarning) as warned:
             remote = _study(tmp_path / "dask", DaskCluster(default.scheduler_address, chunk=1))
     said = " ".join(str(w.message) for w in warned)
@@ -156,7 +162,7 @@ def test_a_scheduler_that_cannot_take_the_study_is_refused_before_anything_is_wr
     import hrisim.studies.cluster as cluster_module
 
     monkeypatch.setattr(cluster_module, "CONNECT_S", 1)
-    with distributed.LocalCluster(n_workers=0, dashboard_address=None) as idle:
+    with distributed.LocalCluster(n_workers=0, dashboard_address=":0") as idle:
         result = hrisim_cli("sweep", COLLISION, "--seeds", "2", "--t-end", "0.1",
                             "--scheduler", address or idle.scheduler_address,
                             "--out", tmp_path / "s")

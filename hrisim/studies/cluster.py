@@ -152,7 +152,8 @@ def local_cluster(workers: int):
 
     with dask.config.set(CLUSTER_CONFIG):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, config=WORKER_CONFIG,
+                            dashboard_address=":0",  # any free port
+                            config=WORKER_CONFIG,
                             silence_logs=logging.ERROR)  # the study reports what went wrong
 
 
