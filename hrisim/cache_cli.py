@@ -27,7 +27,23 @@ def info():
 
     for kind, (directory, suffix) in _kinds().items():
         count, size = usage(directory, suffix)
-        click.echo(f"{kind:9s} {directory}: {count} files, {size / 2**20:.1f} MB")
+        state = _unusable(directory)
+        click.echo(f"{kind:9s} {directory}: " + (f"{count} files, {size / 2**20:.1f} MB"
+                                                 if not state else state))
+
+
+def _unusable(directory) -> str:
+    """Why hrisim would not use ``directory`` as a cache (each run then builds in a private
+    temporary directory), or '' when it would."""
+    from .core.trust import why_not_private
+
+    for folder in (directory, *directory.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                return f"not used: {folder} is not a folder (set HRISIM_CACHE to one)"
+            return "" if folder != directory else (
+                f"not used: {why}" if (why := why_not_private(directory)) else "")
+    return ""
 
 
 @cache.command()

@@ -94,6 +94,20 @@ def test_a_cache_others_can_write_is_not_used(tmp_path):
 
 
 @needs_cc
+def test_a_cache_path_that_is_a_file_is_reported_and_a_private_folder_used(tmp_path,
+                                                                          monkeypatch):
+    monkeypatch.setenv("HRISIM_CACHE", str(tmp_path / "a-file"))
+    (tmp_path / "a-file").write_text("not a folder")
+    with pytest.warns(UserWarning, match="cache is not used: .*cannot be made") as caught:
+        f = compile_function(_function())
+        compile_function(_function())
+    assert len([w for w in caught if "cache is not used" in str(w.message)]) == 1
+    np.testing.assert_allclose(f(*ARGS).full(), _function()(*ARGS).full(), rtol=0, atol=1e-15)
+    info = hrisim_cli("cache", "info")
+    assert info.exit_code == 0 and "is not a folder (set HRISIM_CACHE to one)" in info.output
+
+
+@needs_cc
 def test_the_cache_keeps_under_its_size_limit_and_clears(tmp_path, monkeypatch):
     x = ca.SX.sym("x")
     monkeypatch.setenv("HRISIM_CACHE", str(tmp_path))

@@ -26,6 +26,7 @@ from .atomic import write_atomically
 from .trust import why_not_private
 
 _private_dirs: list[Path] = []  # used instead of a cache directory others can write
+_warned: set[Path] = set()  # the unusable cache directories already warned of
 
 
 def cache_root() -> Path:
@@ -37,11 +38,17 @@ def cache_root() -> Path:
 def usable_dir(directory: Path, what: str) -> Path:
     """``directory`` (made, mode 0700, when missing) when it is private to the user, else a
     private temporary directory of this process, with a warning naming ``what``."""
-    directory.mkdir(mode=0o700, parents=True, exist_ok=True)
-    unsafe = why_not_private(directory)
+    try:
+        directory.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError as exc:  # e.g. HRISIM_CACHE names a file, or a read-only place
+        unsafe = f"{directory} cannot be made ({exc.strerror or exc})"
+    else:
+        unsafe = why_not_private(directory)
     if unsafe:
-        warnings.warn(f"the {what} cache is not used: {unsafe}; building in a private "
-                      "temporary directory", stacklevel=3)
+        if directory not in _warned:  # once per process and directory
+            _warned.add(directory)
+            warnings.warn(f"the {what} cache is not used: {unsafe}; building in a private "
+                          "temporary directory", stacklevel=3)
         return private_dir()
     return directory
 
