@@ -195,3 +195,21 @@ def test_a_lost_scheduler_stops_the_study_with_its_finished_points_kept_for_resu
     resumed = _study(tmp_path / "s", PointByPoint(), resume=True)
     pd.testing.assert_frame_equal(_table(resumed), _table(_study(tmp_path / "local",
                                                                  PointByPoint())))
+
+
+def _pretend_another_hrisim():
+    import importlib.metadata
+
+    real = importlib.metadata.version
+    importlib.metadata.version = lambda name: "0.0.1" if name == "hrisim" else real(name)
+
+
+def test_workers_that_run_another_hrisim_are_refused_before_anything_is_written(tmp_path):
+    with local_cluster(1) as other, distributed.Client(other) as client:
+        client.run(_pretend_another_hrisim)
+        result = hrisim_cli("sweep", COLLISION, "--seeds", "2", "--t-end", "0.1",
+                            "--scheduler", other.scheduler_address, "--out", tmp_path / "s")
+    assert result.exit_code == 2, result.output
+    assert "1 of its 1 workers do not run hrisim" in result.output and "(0.0.1)" in result.output
+    assert "fix: install hrisim" in result.output
+    assert not (tmp_path / "s").exists()

@@ -55,31 +55,16 @@ class DaskCluster:
         self.workers = local
 
     def check(self) -> None:
-        """Refuse, before the study writes anything, a scheduler that cannot be reached."""
+        """Refuse, before the study writes anything, a scheduler that cannot take it."""
         if not self.scheduler:
             return
-        from distributed import Client
-
         from ..core.errors import DiagramError, Problem
         from ..core.trust import COMMAND_LINE
 
-        try:
-            with Client(self.scheduler, timeout=CONNECT_S) as client:
-                try:
-                    client.wait_for_workers(1, timeout=CONNECT_S)
-                    return
-                except TimeoutError:
-                    problem = ("the scheduler there has no worker (none joined within "
-                               f"{CONNECT_S} s)")
-        except ValueError as exc:
-            problem = f"not a scheduler's address ({exc})"
-        except (OSError, TimeoutError) as exc:
-            problem = f"no Dask scheduler answers there within {CONNECT_S} s ({exc})"
-        raise DiagramError([Problem(
-            COMMAND_LINE, None, f"--scheduler {self.scheduler}", problem,
-            "give the address 'dask scheduler' prints (tcp://HOST:PORT) once it and its "
-            "workers ('dask worker ADDRESS --nthreads 1') run, or start a cluster for the "
-            "study with --dask-local N")])
+        found = _cannot_take_a_study(self.scheduler)
+        if found:
+            raise DiagramError([Problem(COMMAND_LINE, None, f"--scheduler {self.scheduler}",
+                                        *found)])
 
     def run(self, tasks: Iterable[Task]) -> Iterator[Finished]:
         tasks = list(tasks)
@@ -155,6 +140,40 @@ def local_cluster(workers: int):
                             dashboard_address=":0",  # any free port
                             config=WORKER_CONFIG,
                             silence_logs=logging.ERROR)  # the study reports what went wrong
+
+
+_START_ONE = ("give the address 'dask scheduler' prints (tcp://HOST:PORT) once it and its "
+              "workers ('dask worker ADDRESS --nthreads 1') run, or start a cluster for the "
+              "study with --dask-local N")
+
+
+def _cannot_take_a_study(address: str) -> tuple[str, str] | None:
+    """What keeps the scheduler at ``address`` from running a study, and the fix; None when
+    it answers and has workers that run this version of hrisim."""
+    from importlib.metadata import version
+
+    from distributed import Client
+
+    try:
+        with Client(address, timeout=CONNECT_S) as client:
+            try:
+                client.wait_for_workers(1, timeout=CONNECT_S)
+            except TimeoutError:
+                return (f"the scheduler there has no worker (none joined within {CONNECT_S} "
+                        "s)", _START_ONE)
+            ours = version("hrisim")
+            theirs = client.run(version, "hrisim", on_error="return")
+    except ValueError as exc:
+        return f"not a scheduler's address ({exc})", _START_ONE
+    except (OSError, TimeoutError) as exc:
+        return f"no Dask scheduler answers there within {CONNECT_S} s ({exc})", _START_ONE
+    other = {w: v if isinstance(v, str) else "no hrisim" for w, v in theirs.items()
+             if v != ours}
+    if other:
+        listed = ", ".join(f"{w} ({v})" for w, v in sorted(other.items()))
+        return (f"{len(other)} of its {len(theirs)} workers do not run hrisim {ours}, as this "
+                f"process does: {listed}", f"install hrisim {ours} where the workers run")
+    return None
 
 
 def _advise(client) -> None:
