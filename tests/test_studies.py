@@ -19,6 +19,7 @@ from hrisim.analysis import metrics
 
 import hrisim
 from hrisim.core.errors import DiagramError
+from hrisim.core.trust import UntrustedCode
 from hrisim.studies import build_space
 from hrisim.studies.executors import PointByPoint, ProcessPool
 from hrisim.studies.space import noise_seed, parse_values, stable_hash
@@ -116,13 +117,27 @@ def test_detection_thresholds_are_evaluated_on_the_same_runs(tmp_path):
     assert (tmp_path / "d" / "plots" / "roc.png").is_file()
 
 
-def test_a_failed_point_is_recorded_and_the_study_goes_on(tmp_path):
-    result = hrisim_cli("sweep", PD, "--grid", "pd.Kp=5,-3 m,25", "--t-end", "0.5",
-                        "--workers", "1", "--out", tmp_path / "f")
+def test_a_point_that_fails_as_it_runs_is_recorded_and_the_study_goes_on(tmp_path):
+    # Kp = 1e9 makes the fixed 1 ms RK4 step unstable: the run stops at a non-finite state
+    result = hrisim_cli("sweep", PD, "--grid", "pd.Kp=5,1e9,25", "--t-end", "0.5",
+                        "--method", "rk4", "--workers", "1", "--out", tmp_path / "f")
     assert result.exit_code == 1, result.output
     df = pd.read_csv(tmp_path / "f" / "results.csv")
     assert df["status"].tolist() == ["ok", "failed", "ok"]
-    assert "pd.Kp" in df.loc[1, "message"] or "Kp" in df.loc[1, "message"]
+    assert "not finite" in df.loc[1, "message"]
+
+
+@pytest.mark.parametrize("axis, said", [
+    (["--grid", "pd.Kp=5,-3 m,25"], "pd.Kp"),
+    (["--grid", "pd.nope=1,2"], "unknown parameter 'nope'"),
+    (["--grid", "pd.Kp=5,abc"], "'abc' is not a number"),
+    (["--seeds", "2", "--t-end", "3 kg"], "solver.t_end: '3 kg' cannot be expressed in s"),
+    (["--seeds", "2", "--method", "nosuch"], "'nosuch' is not a method")])
+def test_a_value_the_diagram_refuses_stops_the_study_before_it_runs(axis, said, tmp_path):
+    result = hrisim_cli("sweep", PD, *axis, "--workers", "1", "--out", tmp_path / "f")
+    assert result.exit_code == 2, result.output
+    assert said in result.output and "fix: " in result.output
+    assert not (tmp_path / "f").exists()
 
 
 def test_command_line_errors_exit_2(tmp_path):
@@ -180,9 +195,9 @@ def test_the_trust_decision_travels_to_the_workers(tmp_path):
     diagram = ROOT / "tests" / "diagrams" / "user_blocks.yaml"
     kwargs = dict(grid={"affine.a": [1.0, 2.0]}, metrics=["peak_force:signal=affine.out"],
                   executor=ProcessPool(1))
-    refused = hrisim.sweep(diagram, out=tmp_path / "no", trust=False, **kwargs)
-    assert set(refused["status"]) == {"failed"}
-    assert refused["message"].str.contains("untrusted").all()
+    with pytest.raises(UntrustedCode, match="untrusted"):  # before anything runs
+        hrisim.sweep(diagram, out=tmp_path / "no", trust=False, **kwargs)
+    assert not (tmp_path / "no").exists()
     env = os.environ.get("PYTHONPATH", "")
     os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "tests"), env])
     try:

@@ -16,8 +16,12 @@ import pytest
 from conftest import TESTS, hrisim_cli
 
 import hrisim
+from hrisim.core.trust import Trust
 from hrisim.studies import PointByPoint
 from hrisim.studies.bands import band_file
+from hrisim.studies.bundle import bundle_of, run_bundled
+from hrisim.studies.points import Task
+from hrisim.studies.space import Point
 
 distributed = pytest.importorskip("distributed")
 from hrisim.studies.cluster import DaskCluster, _worker_settings, local_cluster  # noqa: E402
@@ -80,11 +84,12 @@ def test_the_bundle_carries_the_modules_and_the_trust_decision(cluster, tmp_path
     df = pd.read_csv(tmp_path / "yes" / "results.csv")
     # affine.out = a (2 t) - 1 on 0 <= t <= 1: its peak magnitude is max(1, 2 a - 1)
     assert df["peak_force"].tolist() == pytest.approx([1.0, 3.0])
-    refused = hrisim.sweep(USER_BLOCKS, grid={"affine.a": [1.0]}, trust=False,
-                           metrics=["peak_force:signal=affine.out"], out=tmp_path / "no",
-                           executor=DaskCluster(cluster.scheduler.address))
-    assert set(refused["status"]) == {"failed"}
-    assert refused["message"].str.contains("untrusted").all()
+    # a study refuses untrusted code before it runs (exit 3); its tasks carry the decision,
+    # and a worker given one that trusts nothing refuses the bundle's code too
+    untrusted = Task(str(USER_BLOCKS), None, (), Point(0, {"affine.a": 1.0}, None), 0, None,
+                     None, ("peak_force:signal=affine.out",), Trust(False, (), "").to_json())
+    refused = cluster.submit(run_bundled, bundle_of([untrusted]), [untrusted]).result()
+    assert refused[0].row["status"] == "failed" and "untrusted" in refused[0].row["message"]
 
 
 def test_one_executor_at_a_time(tmp_path):

@@ -176,10 +176,10 @@ class Diagram:
         run, names, s = self.prepare(t_end, method, step, log, progress, settings)
         return Result(self, run.run(), names, s)
 
-    def prepare(self, t_end=None, method=None, step=None, log=None, progress=None,
-                settings: SolverSettings | None = None) -> tuple[Run, list[str], SolverSettings]:
-        """The run that :meth:`simulate` would do, not yet run (its noise tables drawn), with
-        the logged names and the settings: what a batch of runs of one structure is made of."""
+    def settings_for(self, t_end=None, method=None, step=None,
+                     settings: SolverSettings | None = None) -> SolverSettings:
+        """The solver settings of a run with these choices (None: the diagram's own),
+        checked: a bad value or a run over the step budget raises DiagramError."""
         s = SolverSettings(**vars(settings or self.settings))
         chosen = {k: v for k, v in (("t_end", t_end), ("method", method), ("step", step))
                   if v is not None}
@@ -188,6 +188,13 @@ class Diagram:
         budget = s.budget_problems(str(self.path), self._t_end_line(), self._periods())
         if budget:
             raise DiagramError(budget)
+        return s
+
+    def prepare(self, t_end=None, method=None, step=None, log=None, progress=None,
+                settings: SolverSettings | None = None) -> tuple[Run, list[str], SolverSettings]:
+        """The run that :meth:`simulate` would do, not yet run (its noise tables drawn), with
+        the logged names and the settings: what a batch of runs of one structure is made of."""
+        s = self.settings_for(t_end, method, step, settings)
         python_blocks = [n for n in self.system.opaque if n not in self.disabled]
         if method is None and settings is None and python_blocks and \
                 s.method in COMPILED_FALLBACK:

@@ -21,6 +21,7 @@ from .bands import band_file, default_bands
 from .executors import Executor, check, choose
 from .measures import MetricSpec
 from .points import Task, point_file, write_finished
+from .preflight import preflight
 from .space import Space
 
 DEFAULT_METRICS = ("final_error",)
@@ -90,6 +91,7 @@ def run(study: Study, out: str | Path, executor: Executor | None = None, resume=
         MetricSpec.parse(spec)  # bad metrics fail before anything runs
     points = study.space.points()
     trusted = decide(trust)
+    preflight(study, trusted)
     bands = default_bands(study, trusted)
     executor = executor or choose(None)
     check(executor)
