@@ -56,6 +56,8 @@ class FastFunction:
 
 
 class _Buffer(threading.local):
+    """One thread's buffer of ``f``, bound to the caller's arrays at each call."""
+
     def __init__(self, f: ca.Function):
         self.buffer, self.run = f.buffer()
 

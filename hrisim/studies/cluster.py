@@ -3,7 +3,7 @@
 The executor sends the diagram once, as a hashed :class:`~hrisim.studies.bundle.Bundle`
 held by every worker, then groups of points of one parameter point (run on the worker by
 :func:`~hrisim.studies.batch.run_group`, in compiled batches where the runs allow it).
-Two groups per worker thread are in flight (the next one waits on the scheduler rather
+Two groups per worker process are in flight (the next one waits on the scheduler rather
 than on a round trip to the study's process), so memory stays bounded however many points
 the study has, and each finished point comes back to the study's process, which writes it.
 
@@ -29,7 +29,7 @@ from .points import Finished, StudyInterrupted, Task, record, worker_died
 
 RETRIES = 1  # submissions of a group after the first, when its worker died
 CONNECT_S = 10  # how long --scheduler waits for the scheduler to answer
-IN_FLIGHT = 2  # groups per worker thread: the next one waits on the scheduler, not the client
+IN_FLIGHT = 2  # groups per worker process: the next one waits on the scheduler, not here
 
 # How the LocalCluster of ``--dask-local`` starts (:func:`local_cluster`). The scheduler
 # gives up on a task at the first worker lost under it (the retry here is the only one). The
@@ -80,12 +80,12 @@ class DaskCluster:
                 yield from self._run(client, shipped, tasks)
             except (OSError, CancelledError) as exc:  # the scheduler, not a worker, is gone
                 raise StudyInterrupted(
-                    f"lost the Dask scheduler at {client.scheduler.address} "
+                    f"lost the Dask scheduler at {self.scheduler or 'the LocalCluster'} "
                     f"({type(exc).__name__}: {exc}); the points that finished are written: "
                     "run the study again with --resume to run the others") from exc
 
     def _run(self, client, bundle, tasks: list[Task]) -> Iterator[Finished]:
-        """:data:`IN_FLIGHT` groups per worker thread, so that a worker that dies takes only
+        """:data:`IN_FLIGHT` groups per worker process, so that a worker that dies takes only
         the groups it held; each result is yielded as it arrives."""
         from distributed import as_completed
 
