@@ -218,3 +218,30 @@ def test_workers_that_run_another_hrisim_are_refused_before_anything_is_written(
     assert "1 of its 1 workers do not run hrisim" in result.output and "(0.0.1)" in result.output
     assert "fix: install hrisim" in result.output
     assert not (tmp_path / "s").exists()
+
+
+def _bundle_of_one_file(text: str):
+    import hashlib
+    import io
+    import zipfile
+
+    from hrisim.studies.bundle import Bundle
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        archive.writestr("d.yaml", text)
+    data = buffer.getvalue()
+    return Bundle(data, hashlib.sha256(data).hexdigest(), "d.yaml", (), {}, ())
+
+
+def test_a_long_lived_worker_keeps_only_its_latest_bundles_on_disk():
+    from hrisim.studies.bundle import KEEP_BUNDLES, unpack
+
+    bundles = [_bundle_of_one_file(f"# study {k}\n") for k in range(KEEP_BUNDLES + 1)]
+    roots = [unpack(b) for b in bundles]
+    assert not roots[0].exists()  # the least recently used went
+    assert all((r / "d.yaml").read_text() == f"# study {k}\n"
+               for k, r in enumerate(roots) if k > 0)
+    again = unpack(bundles[0])  # back: unpacked afresh, and now the oldest other one went
+    assert (again / "d.yaml").read_text() == "# study 0\n" and not roots[1].exists()
+    assert unpack(bundles[-1]) == roots[-1]  # one still kept is reused

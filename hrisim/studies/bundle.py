@@ -111,13 +111,33 @@ def _run_bundled(bundle: Bundle, group: list[Task]) -> list[Finished]:
         return run_group(local)
 
 
-_unpacked: dict[str, Path] = {}
+_unpacked: dict[str, Path] = {}  # by digest, the least recently used first
+KEEP_BUNDLES = 4
+
+
+def _forget(root: Path) -> None:
+    """Delete an unpacked bundle's folder and forget the modules imported from it."""
+    _forget_modules(root)
+    shutil.rmtree(root, ignore_errors=True)
+
+
+def _forget_modules(*roots: Path) -> None:
+    inside = tuple(f"{root}{os.sep}" for root in roots)
+    for name, module in list(sys.modules.items()):
+        if inside and (getattr(module, "__file__", None) or "").startswith(inside):
+            del sys.modules[name]
 
 
 def unpack(bundle: Bundle) -> Path:
-    """The folder (private to this process) holding the bundle's files, made on first use."""
+    """The folder (private to this process) holding the bundle's files, made on first use.
+
+    A long-lived worker keeps the :data:`KEEP_BUNDLES` bundles it used last; an older one's
+    folder is deleted (and its modules forgotten), and unpacked again if it comes back."""
     if bundle.digest in _unpacked:
+        _unpacked[bundle.digest] = _unpacked.pop(bundle.digest)  # the most recently used
         return _unpacked[bundle.digest]
+    while len(_unpacked) >= KEEP_BUNDLES:
+        _forget(_unpacked.pop(next(iter(_unpacked))))
     if hashlib.sha256(bundle.archive).hexdigest() != bundle.digest:
         raise ValueError("the study's bundle arrived damaged (its SHA-256 differs)")
     root = Path(tempfile.mkdtemp(prefix=f"hrisim-bundle-{bundle.digest[:12]}-"))
@@ -208,10 +228,7 @@ def _modules_from(root: Path, folders: tuple[str, ...]):
     """Within the block the bundle's folders are searched first for modules, and none of
     those an earlier bundle gave this process is kept (a long-lived worker would otherwise
     run the first study's copy of a module under a later study's name)."""
-    earlier = tuple(f"{other}{os.sep}" for other in _unpacked.values() if other != root)
-    for name, module in list(sys.modules.items()):
-        if (getattr(module, "__file__", None) or "").startswith(earlier):
-            del sys.modules[name]
+    _forget_modules(*(other for other in _unpacked.values() if other != root))
     paths = [str(root / f) for f in folders]
     sys.path[:0] = paths
     try:
