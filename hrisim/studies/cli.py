@@ -49,8 +49,9 @@ def _pairs(texts, option: str) -> list[tuple[str, str]]:
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="processes (default: the cores; 1 runs in this process)")
 @click.option("--scheduler", metavar="tcp://HOST:PORT",
-              help="run the points on this Dask scheduler's workers (they need only hrisim: "
-                   "the diagram and its files are sent)")
+              help="run the points on this Dask scheduler's workers (they need only this "
+                   "version of hrisim, as the diagram and its files are sent; one thread "
+                   "each: dask worker ADDRESS --nthreads 1)")
 @click.option("--dask-local", type=click.IntRange(min=1), metavar="N",
               help="start a Dask LocalCluster of N worker processes for the study")
 @click.option("--compile/--no-compile", "compile_native", default=None,
