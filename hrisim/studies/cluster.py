@@ -25,7 +25,7 @@ from concurrent.futures import CancelledError
 
 from .batch import task_groups
 from .bundle import bundle_of, run_bundled
-from .points import Finished, StudyInterrupted, Task, record, worker_died
+from .points import Finished, StudyInterrupted, Task, could_not_run, worker_died
 
 RETRIES = 1  # submissions of a group after the first, when its worker died
 CONNECT_S = 10  # how long --scheduler waits for the scheduler to answer
@@ -216,9 +216,4 @@ def _worker_lost(exc: Exception) -> bool:
 
 def _failed(task: Task, exc: Exception, attempt: int) -> Finished:
     """The point ``task`` recorded as failed because its group could not run."""
-    if _worker_lost(exc):
-        return worker_died(task, exc, attempt + 1)
-    try:
-        raise RuntimeError(f"{type(exc).__name__}: {exc}") from exc
-    except RuntimeError as failure:
-        return record(task, None, [], {}, failure, 0.0)
+    return worker_died(task, exc, attempt + 1) if _worker_lost(exc) else could_not_run(task, exc)

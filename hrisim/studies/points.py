@@ -132,14 +132,19 @@ def run_point(task: Task) -> Finished:
     return record(task, d, specs, seeds, outcome, time.perf_counter() - start)
 
 
+def could_not_run(task: Task, exc: BaseException, why: str = "") -> Finished:
+    """The point ``task`` recorded as failed without a run of its own: ``exc`` stopped it
+    (``why`` goes before its text, and the row says where it was raised)."""
+    try:
+        raise RuntimeError(f"{why}{type(exc).__name__}: {exc}") from exc
+    except RuntimeError as failure:
+        return record(task, None, [], {}, failure, 0.0)
+
+
 def worker_died(task: Task, exc: BaseException, tries: int) -> Finished:
     """The point ``task`` recorded as failed: the process running it died on every one of
     its ``tries`` (``exc`` is how the executor learned of it)."""
-    try:
-        raise RuntimeError(f"its worker died on each of {tries} tries: "
-                           f"{type(exc).__name__}: {exc}") from exc
-    except RuntimeError as failure:
-        return record(task, None, [], {}, failure, 0.0)
+    return could_not_run(task, exc, f"its worker died on each of {tries} tries: ")
 
 
 def record(task: Task, d, specs, seeds: dict, outcome, wall_time: float) -> Finished:
