@@ -562,6 +562,25 @@ class Worker:
             self.process = None
 
 
+@pytest.fixture(scope="module", autouse=True)
+def examples_from_this_file_alone():
+    """Hypothesis also draws constants it finds in the local modules imported so far, which
+    depend on the tests that ran before in the same process (an xdist worker, ``-k``). In CI
+    the draws come from this file's strategies alone, so that the fixed seed gives the same
+    examples in any order; ``HRISIM_FUZZ_EXAMPLES`` keeps Hypothesis's own choice."""
+    if EXAMPLES is not None:
+        yield
+        return
+    from hypothesis.internal.conjecture import providers
+    from hypothesis.internal.constants_ast import Constants
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(providers, "_get_local_constants", Constants)
+        providers.CONSTANTS_CACHE.cache.clear()
+        yield
+    providers.CONSTANTS_CACHE.cache.clear()
+
+
 @pytest.fixture(scope="module")
 def worker():
     with tempfile.TemporaryDirectory() as folder:

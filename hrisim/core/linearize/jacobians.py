@@ -10,6 +10,11 @@ from .model import EquationModel, LinearizationError
 from .point import newton
 from .sampled import PeriodMap, Schedule
 
+FLOW_BLOCK = 500
+"""Periods per call when :meth:`Sampled.flow` follows a long motion: CasADi builds a
+``mapaccum`` of n periods in a time that grows faster than n (9 s for 10,000 periods of the
+sampled joint PD, 0.13 s for 500), while calling it costs the same per period."""
+
 
 def control_names(names: list[str]) -> list[str]:
     """hrisim signal names as python-control accepts them ('.' -> '/')."""
@@ -114,7 +119,7 @@ class Sampled:
         self.model, self.sched = model, sched
         self.map = PeriodMap(model, sched, substep, integrator)
         self.residual = self.map.residual
-        self._periods = None
+        self._blocks: dict[int, ca.Function] = {}  # the period map accumulated n times
 
     def rate(self, v) -> float:
         """|v_k+1 - v_k| / H over one period from ``v``."""
@@ -124,11 +129,20 @@ class Sampled:
         """The state a whole number of periods (at least ``duration``) on from ``v``, by the
         period map, and the time that took."""
         count = max(1, int(np.ceil(duration / self.sched.period - 1e-9)))
-        if self._periods is None or self._periods[0] != count:
-            self._periods = (count, self.map.phi.mapaccum("settle", count))
-        w = np.zeros((self.model.ws.numel(), count))
-        end = np.asarray(self._periods[1](v, w))[:, -1]
+        whole, rest = divmod(count, FLOW_BLOCK)
+        end = np.asarray(v, dtype=float)
+        for size in [FLOW_BLOCK] * whole + [rest] * bool(rest):
+            end = np.asarray(self._block(size)(end, np.zeros((self.model.ws.numel(), size))))
+            end = end[:, -1]
+            if not np.all(np.isfinite(end)):
+                break
         return end, count * self.sched.period
+
+    def _block(self, size: int) -> ca.Function:
+        """``(v, w[:, :size]) -> v`` after each of ``size`` periods."""
+        if size not in self._blocks:
+            self._blocks[size] = self.map.phi.mapaccum("settle", size)
+        return self._blocks[size]
 
     def models(self, v):
         out = self.map.evaluate(v)
