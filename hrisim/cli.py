@@ -375,6 +375,11 @@ def reproduce_command(out_dir, diagrams, workers):
     """Run every scenario of the report's section 3; write figures and index.html."""
     from .report import DIAGRAMS, reproduce
 
+    if diagrams is None and not DIAGRAMS.is_dir():
+        _fail(Exception(f"{DIAGRAMS}: the report's diagrams are not there: they come with a "
+                        "clone of the repository, not with the installed package. Run "
+                        "reproduce from a clone (pip install -e .), or give --diagrams FOLDER "
+                        "with a copy of the repository's diagrams/"), EXIT_INVALID)
     try:
         summary = reproduce(out_dir, Path(diagrams) if diagrams else DIAGRAMS, workers)
     except DiagramError as exc:

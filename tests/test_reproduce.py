@@ -318,3 +318,15 @@ def test_beyond_the_report_names_every_joint_speed_past_the_urdf_limit(summary):
     assert checked >= 4
     p4 = next(r for r in data["beyond"]["scenarios"] if r["figure"] == "P4")
     assert p4["rated_limits"]["exceeded"]  # the impedance move passes the speed limit
+
+
+def test_without_the_repositorys_diagrams_reproduce_says_where_they_come_from(
+        tmp_path, monkeypatch):
+    """An installed wheel holds the package, not the repository's diagrams/."""
+    import hrisim.report
+
+    monkeypatch.setattr(hrisim.report, "DIAGRAMS", tmp_path / "site-packages" / "diagrams")
+    result = CliRunner().invoke(main, ["reproduce", "--out", str(tmp_path / "report")])
+    assert result.exit_code == 2, result.output
+    assert "a clone of the repository" in result.output and "--diagrams" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "report").exists()
