@@ -103,11 +103,14 @@ class Assessment:
 
 def _permissible_force(limits: metrics.ContactLimits, area_cm2: float) -> float:
     """Transient F_max, or p_max A when that is lower (F_max alone where the limit set has
-    no pressure limit); 0 where transient contact is not permissible."""
+    no pressure limit); 0 where a transient contact is not permissible, by force or by
+    pressure (a null transient pressure limit is a prohibition, not a missing limit)."""
     if limits.force_transient is None:
         return 0.0
-    if limits.pressure_transient is None:
+    if "pressure" in limits.not_judged:
         return limits.force_transient
+    if limits.pressure_transient is None:
+        return 0.0
     return min(limits.force_transient, limits.pressure_transient * area_cm2)
 
 

@@ -270,3 +270,21 @@ def test_every_region_of_the_shipped_set_has_force_and_pressure_limits():
         limits = region_limits(table, key)
         assert limits.not_judged == () and limits.notes() == ()
         assert limits.pressure_quasi_static > 0
+
+
+def test_a_null_transient_pressure_limit_forbids_the_contact_and_gives_no_safe_speed(tmp_path):
+    # null: transient contact not permissible on that area. The speed limit is 0 (no speed
+    # is safe), not the force limit's speed as if pressure had no limit.
+    table_file = tmp_path / "no_transient_pressure.yaml"
+    table_file.write_text(FORCE_ONLY + "        pressure: {palm: {quasi_static: 260, "
+                          "transient: null}}\n")
+    limits = region_limits(load_body_regions(table_file), "hand", "lab_force")
+    assert limits.not_judged == () and limits.pressure_transient is None
+    diagram = ROOT / "diagrams/human_contact.yaml"
+    d = load(diagram, variant="stop", set={"human.regions": str(table_file),
+                                           "trajectory.durations": [1.28],
+                                           "solver.t_end": 1.0})
+    result = assess(d, d.simulate(), limit_set="lab_force")
+    assert result.speed.v_iso == 0 and result.speed.v_arm == 0 and result.speed.v_max == 0
+    assert result.speed.v_contact > 0 and not result.passed
+    assert "transient pressure: contact not permissible" in result.summary()
