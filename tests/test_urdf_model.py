@@ -245,9 +245,9 @@ def test_planar_arm_is_the_chain_model_on_a_planar_chain():
     rng = np.random.default_rng(8)
     for _ in range(5):
         x = (rng.uniform(-3, 3, 3), rng.uniform(-2, 2, 3), rng.uniform(-20, 20, 3))
-        np.testing.assert_allclose(np.ravel(fd(*x, planar.theta)), spatial.eval("fd", *x),
+        np.testing.assert_allclose(fd(*x, planar.theta).full().ravel(), spatial.eval("fd", *x),
                                    rtol=0, atol=1e-12)
-        np.testing.assert_array_equal(np.ravel(fd(*x, planar.theta)), planar.eval("fd", *x))
+        np.testing.assert_array_equal(fd(*x, planar.theta).full().ravel(), planar.eval("fd", *x))
     # Gravity acts along -y: the arm stretched up along +y has U = g sum m_i y_ci.
     stretched_up = np.array([np.pi / 2, 0, 0])
     masses, lengths = planar.params.masses, planar.params.lengths
