@@ -124,7 +124,7 @@ def manifest(diagram, settings, status, error, wall_time, method=None, events=()
              warnings=(), limits=None) -> dict:
     """What a run was: the diagram and its hash, variant, parameters, seeds, solver, versions,
     the trust decision it was loaded under (what it allowed and where it came from), and
-    where its signals passed the rated limits of its ports (``limits``, see
+    where its signals went past the rated limits of its ports (``limits``, see
     :func:`.limits.limit_check`; None for a run that did not finish) and the signals its
     plots draw in degrees (``display_units``)."""
     from .plotting import display_units
