@@ -3,12 +3,13 @@
 The instants are those of hrisim's fixed-step solvers for the diagram's settings with
 ``t_end`` the export horizon and ``step`` the FMU's ``cs_step``: the ticks of
 :class:`~hrisim.core.solvers.grid.TickGrid` (the common divisor of the sample periods and
-offsets, ``t_end``, ``log_step`` and the step).  Each discrete block is one sample group
-(states ``block.z[1..n]``); each enabled table source (``NoiseSource``) carries the rows
-hrisim draws for that horizon, from its own seeded generator, so the FMU's noise is exactly
-the sequence of a run of the diagram up to ``t_end``; the same sequence goes on for
-:data:`PROBE_MARGIN` of the horizon past it (at least one tick), where an importer's
-integrator may evaluate the model although its run ends at ``t_end``.
+offsets, ``t_end`` and ``log_step``, in equal steps of at most the step). Each discrete
+block is one sample group (states ``block.z[1..n]``); each enabled table source
+(``NoiseSource``) carries the rows hrisim draws for that horizon, from its own seeded
+generator, so the FMU's noise is exactly the sequence of a run of the diagram up to
+``t_end``; the same sequence goes on for :data:`PROBE_MARGIN` of the horizon past it (at
+least one tick), where an importer's integrator may evaluate the model although its run
+ends at ``t_end``.
 """
 
 from __future__ import annotations

@@ -163,3 +163,34 @@ def test_a_step_off_the_step_grid_splits_that_step_only(write, method):
     assert np.max(np.abs(res["i.out"][:, 0] - exact)) < 1e-12
     held = np.clip(np.floor(res.time / 0.01 + 1e-9) * 0.01 - 0.3217, 0, None)
     assert np.max(np.abs(res["hold.out"][:, 0] - held)) < 1e-12
+
+
+FAST_WN, FAST_ZETA = 200.0, 0.01  # spring.k = -4e4, damper.k = -4
+
+
+def _rk4_propagation(h: float, n: int) -> np.ndarray:
+    """(x, v / wn) after n RK4 steps of exactly h on x'' + 2 zeta wn x' + wn² x = 0 from
+    x = 1, v = 0: R(A h)^n x0 with R(s) = 1 + s + s²/2 + s³/6 + s⁴/24, from the matrix."""
+    a = np.array([[0.0, 1.0], [-FAST_WN**2, -2 * FAST_ZETA * FAST_WN]]) * h
+    r = np.eye(2) + a + a @ a / 2 + a @ a @ a / 6 + a @ a @ a @ a / 24
+    x, v = np.linalg.matrix_power(r, n) @ np.array([1.0, 0.0])
+    return np.array([x, v / FAST_WN])
+
+
+@pytest.mark.parametrize("method", ["rk4", "casadi-rk4"])
+@pytest.mark.parametrize("step, taken, common", [(0.3e-3, 0.25e-3, 0.1e-3),
+                                                 (2.78e-4, 0.25e-3, 2e-6),
+                                                 (1e-3, 1e-3, None), (2.5e-3, 1e-3, 0.5e-3)])
+def test_a_fixed_step_is_the_longest_that_fits_the_log_grid_and_is_at_most_the_step(
+        method, step, taken, common):
+    """Under a 1 ms log a step of 0.3 ms runs four steps of 0.25 ms per log instant, not
+    the 0.1 ms that divides both (2.78e-4 s: 0.25 ms, not 2 us), and a step longer than
+    the log's runs at 1 ms. The state after 0.5 s is 0.5 / ``taken`` RK4 steps of ``taken``
+    to rounding, and differs from the run at the ``common`` divisor by the RK4 error."""
+    d = load(diagram("msd.yaml"), set={"spring.k": -FAST_WN**2, "damper.k": -4.0})
+    res = d.simulate(method=method, step=step, t_end=0.5)
+    final = np.array([res["pos.out"][-1, 0], res["vel.out"][-1, 0] / FAST_WN])
+    np.testing.assert_allclose(final, _rk4_propagation(taken, round(0.5 / taken)),
+                               rtol=0, atol=1e-10)
+    if common is not None:
+        assert np.max(np.abs(final - _rk4_propagation(common, round(0.5 / common)))) > 1e-7

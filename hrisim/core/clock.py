@@ -32,6 +32,15 @@ class Clock:
             base = _gcd(base, f)
         self.base = base
 
+    def stepped(self, step: float) -> Clock:
+        """This grid divided into equal steps of at most ``step``: its base over
+        ``ceil(base / step)`` (the base itself when ``step`` is longer), so that every
+        instant of the grid stays on a step and no step is shorter than it must be
+        (1 ms stepped at 0.3 ms: 0.25 ms, not the 0.1 ms that divides both)."""
+        clock = Clock([])
+        clock.base = self.base / max(1, math.ceil(self.base / as_fraction(step)))
+        return clock
+
     def ticks(self, seconds: float) -> int:
         """The tick of ``seconds`` (which must lie on the grid)."""
         value = as_fraction(seconds) / self.base

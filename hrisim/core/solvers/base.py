@@ -12,7 +12,7 @@ class Solver:
     A solver gets the shared :class:`RunContext` (grid, instants, opaque blocks, events, the
     record) and implements :meth:`run`. ``compiled`` solvers run the whole diagram inside
     CasADi: no block evaluated in Python and no state events. ``fixed_step`` solvers step on
-    the tick grid, so the grid includes the step.
+    the tick grid, so its tick is one step (at most the step asked for).
     """
 
     compiled = False

@@ -21,8 +21,10 @@ from ..system import System
 class TickGrid:
     """Where the instants of a run fall.
 
-    With ``fixed_step`` the grid also holds the step, and a timed event off it is listed in
-    ``split_events`` (the step it falls in is split there) instead of refining the grid.
+    With ``fixed_step`` the grid's tick is one step: the largest that is at most
+    ``settings.step`` and divides every instant (:meth:`Clock.stepped`), and a timed event
+    off it is listed in ``split_events`` (the step it falls in is split there) instead of
+    refining the grid.
     """
 
     def __init__(self, context: Context, settings: SolverSettings, fixed_step: bool):
@@ -37,7 +39,7 @@ class TickGrid:
         events = sorted({t for n, b in context.blocks.items() if n not in context.disabled
                          for t in b.time_events() if 0 < t < s.t_end})
         if fixed_step:
-            self.clock = Clock([*times, s.step])
+            self.clock = Clock(times).stepped(s.step)
             self.split_events = [t for t in events if not self.clock.on_grid(t)]
             events = [t for t in events if self.clock.on_grid(t)]
         else:
