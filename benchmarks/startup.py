@@ -14,6 +14,7 @@ the bare imports plus 0.3 s.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -26,9 +27,12 @@ HRISIM = [str(Path(sys.executable).with_name("hrisim"))]  # the console script a
 
 
 def wall_time(command: list[str]) -> float:
-    """The wall time of one run of ``command`` (it must exit 0)."""
+    """The wall time of one run of ``command`` (it must exit 0), with Python's bytecode
+    cache on as a user's shell has it (a PYTHONDONTWRITEBYTECODE in the environment would
+    make every start compile hrisim's sources again, about 0.2 s)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     start = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
     return time.perf_counter() - start
 
 
