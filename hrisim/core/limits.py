@@ -1,4 +1,4 @@
-"""Where a run passes the rated limits its blocks declare on their ports.
+"""Where a run goes past the rated limits its blocks declare on their ports.
 
 A block may give a port a ``limit`` (:class:`~hrisim.core.block.Port`): the rated bound on
 |value| of each element, such as a robot's URDF joint velocity (on its ``qdot`` output) and
@@ -77,7 +77,7 @@ def _values(result, block: str, port: str, side: str):
 
 
 def _excursions(time, values, limit, key: str, source: str, unit) -> list[dict]:
-    """One record per element of ``values`` whose |value| passes its limit."""
+    """One record per element of ``values`` whose |value| goes past its limit."""
     values = np.abs(np.asarray(values, dtype=float))
     limit = np.broadcast_to(limit, (values.shape[1],))
     dt = np.diff(time, append=time[-1]) if time.size else time

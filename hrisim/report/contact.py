@@ -135,7 +135,7 @@ def panda_contact_section(table: dict) -> list[str]:
 
 
 def _rating_note(table: dict) -> list[str]:
-    """What a verdict means where the commanded torque passed the motors' rating."""
+    """What a verdict means where the commanded torque went past the motors' rating."""
     past = [r for r in table["rows"] if r.get("past_rated") not in (None, "none")]
     if not past:
         return []

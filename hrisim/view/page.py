@@ -143,7 +143,7 @@ def _manifest_html(run: Run) -> str:
 
 
 def _limits_html(run: Run) -> str:
-    """The rated limits the run passed (from its manifest), as a warning; what it could not
+    """The rated limits the run went past (from its manifest), as a warning; what it could not
     check; nothing for a run within them or one whose manifest predates the check."""
     limits = run.manifest.get("limits") or {}
     items = [limit_text(r) for r in limits.get("exceeded", [])]
