@@ -194,3 +194,19 @@ def test_a_fixed_step_is_the_longest_that_fits_the_log_grid_and_is_at_most_the_s
                                rtol=0, atol=1e-10)
     if common is not None:
         assert np.max(np.abs(final - _rk4_propagation(common, round(0.5 / common)))) > 1e-7
+
+
+def test_a_saturation_open_on_one_side_runs_and_clips_on_the_other(write):
+    """lower: -.inf is no lower limit (its parameter allows +-inf, and the run keeps it):
+    out = min(t, 0.5) on a unit ramp."""
+    path = write("clip.yaml", """
+        solver: {t_end: 1, log_step: 10 ms, method: rk4, step: 10 ms}
+        blocks:
+          one: {type: Step, t_step: 0}
+          ramp: {type: Integrator}
+          clip: {type: Saturation, lower: -.inf, upper: 0.5}
+        connections: [one.y -> ramp.in, ramp.out -> clip.in]
+        log: [clip.out]
+        """)
+    res = load(path).simulate()
+    np.testing.assert_allclose(res["clip.out"][:, 0], np.minimum(res.time, 0.5), atol=1e-12)

@@ -6,8 +6,8 @@
 # and each step costs 40 % less.
 #
 #   trajectory (linear, trajectory.speed) -> impedance + gravity -> reaction
-#   reaction -> robot <- human (tau_ext = J_c^T F);  robot -> observer -> monitor -> reaction
-#   reaction.time_scale -> trajectory
+#   reaction -> torque_limits -> robot <- human (tau_ext = J_c^T F)
+#   torque_limits, robot -> observer -> monitor -> reaction;  reaction.time_scale -> trajectory
 #
 # Path: from the TCP's start fk(q0) = [0.307, 0, 0.590] m along +x to x = 0.5 m at
 # `trajectory.speed` (the contact speed: set it, e.g. --set trajectory.speed=0.3); the
@@ -19,6 +19,10 @@
 # (blocks/robot/body_regions.yaml), `--set human.region=chest`.
 # Variants (reaction.strategy): none, stop, gravity, reflex, retract (see
 # collision_reaction.yaml); free: the body recoils.
+# Motors: as shipped they deliver whatever is commanded (torque_limits at +-.inf); motors
+# that saturate at their rated torque (the URDF's effort) and an observer that sees the torque
+# they deliver: --set "torque_limits.upper=[87, 87, 87, 87, 12, 12, 12]"
+#                --set "torque_limits.lower=[-87, -87, -87, -87, -12, -12, -12]"
 description: A body region in the path of the Panda, with collision detection and reaction
   (power and force limiting, ISO/TS 15066, in 3-D)
 
@@ -45,6 +49,7 @@ blocks:
     k_reflex: 2
     D_reflex: [10, 10, 10, 10, 1, 1, 0.25]                 # N*m*s/rad
     retract_scale: -0.5
+  torque_limits: {type: Saturation, lower: -.inf, upper: .inf}   # N*m: the motors' reach
   robot:
     type: Arm
     model: panda
@@ -70,13 +75,14 @@ connections:
   - impedance.tau -> motors.in1
   - gravity.tau -> motors.in2
   - motors.out -> reaction.tau_nominal
-  - reaction.tau -> robot.tau
+  - reaction.tau -> torque_limits.in
+  - torque_limits.out -> robot.tau
   - robot.q -> human.q
   - robot.qdot -> human.qdot
   - human.tau_ext -> robot.tau_ext
   - robot.q -> observer.q
   - robot.qdot -> observer.qdot
-  - reaction.tau -> observer.tau
+  - torque_limits.out -> observer.tau
   - observer.r -> monitor.r
   - monitor.detected -> reaction.detected
   - robot.q -> reaction.q

@@ -100,14 +100,23 @@ class Run:
         return step_note(ctx, self.method, h, 0.0, *ctx.start)
 
     def _refuse_non_finite(self) -> None:
-        """A NaN or infinite parameter or initial state ends the run before it starts."""
+        """A NaN or infinite parameter or initial state ends the run before it starts (an
+        infinite one is kept where its parameter allows it: a saturation's open limit)."""
         sys_, p, blocks = self.sys, self.ctx.p, self.ctx.blocks
-        values = [(name, f"parameter {key}", p[slot.slice])
+
+        def open_ended(name: str, key: str) -> bool:
+            spec = blocks[name].params.get(key)
+            return spec is not None and spec.infinite
+
+        values = [(name, f"parameter {key}", p[slot.slice], open_ended(name, key))
                   for (name, key), slot in sys_.p.slots.items()]
-        values += [(name, "initial state x0", blocks[name].d.x0) for name in sys_.x.slots]
-        values += [(name, "initial state z0", blocks[name].d.z0) for name in sys_.z.slots]
-        for name, what, value in values:
-            if not np.all(np.isfinite(value)):
+        values += [(name, "initial state x0", blocks[name].d.x0, False)
+                   for name in sys_.x.slots]
+        values += [(name, "initial state z0", blocks[name].d.z0, False)
+                   for name in sys_.z.slots]
+        for name, what, value, inf_allowed in values:
+            bad = np.isnan(value) if inf_allowed else ~np.isfinite(value)
+            if np.any(bad):
                 raise SimulationError(f"at t = 0 s the {what} of "
                                       f"{blocks[name].type_name} '{name}' is "
                                       f"{np.asarray(value).tolist()}: give finite numbers")
