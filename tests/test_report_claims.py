@@ -237,6 +237,67 @@ def test_the_panda_contact_table_names_the_motors_past_their_rated_torque():
     rows = [{"strategy": "stop", "past_rated": text, "passed": True},
             {"strategy": "none", "past_rated": "none", "passed": False}]
     page = "".join(panda_contact_section({"diagram": PANDA_DIAGRAM, "rows": rows}))
-    assert "1 of 2 runs pass the motors' rated torque or joint speed" in page
+    assert "1 of 2 runs go past the motors' rated torque or joint speed" in page
     calm = "".join(panda_contact_section({"diagram": PANDA_DIAGRAM, "rows": rows[1:]}))
     assert "rated torque or joint speed" not in calm
+
+
+def _urdf_effort() -> np.ndarray:
+    import xml.etree.ElementTree as ET
+
+    urdf = ET.parse(ROBOTS / "panda.urdf").getroot()
+    return np.array([float(j.find("limit").get("effort")) for j in urdf.iter("joint")
+                     if j.get("type") == "revolute"])
+
+
+def test_saturating_panda_motors_deliver_at_most_their_rated_torque_to_arm_and_observer():
+    """Retract on the hand at 0.25 m/s commands joint 6 past its 12 N*m: with the motors
+    clipped at the URDF effort, what reaches the arm and the observer is the command
+    clipped there, the clip column says by how much, and a run whose command stays within
+    the rating (stop) is the ideal motors' run bit for bit."""
+    from hrisim import load
+    from hrisim.report.contact import (
+        PANDA_DIAGRAM,
+        clipped,
+        panda_settings,
+        saturation_at_rating,
+    )
+
+    path = DIAGRAMS / PANDA_DIAGRAM
+    effort = _urdf_effort()
+    limits = saturation_at_rating(load(path))
+    assert limits == {"torque_limits.lower": list(-effort), "torque_limits.upper": list(effort)}
+    log = ["reaction.tau", "torque_limits.out", "human.force"]
+    d = load(path, "retract", set={"human.region": "hand", **panda_settings(0.25), **limits})
+    assert d.graph.drivers[("robot", "tau")][0][:2] == ("torque_limits", "out")
+    assert d.graph.drivers[("observer", "tau")][0][:2] == ("torque_limits", "out")
+    res = d.simulate(log=log)
+    command, delivered = res["reaction.tau"], res["torque_limits.out"]
+    np.testing.assert_array_equal(delivered, np.clip(command, -effort, effort))
+    ratio = np.max(np.abs(command), axis=0) / effort
+    assert ratio[5] > 1 and np.max(np.abs(delivered[:, 5])) == effort[5]
+    assert clipped(d, res) == ", ".join(f"tau[{i}] {r:.2f}x" for i, r in enumerate(ratio)
+                                        if r > 1)
+    runs = [load(path, "stop", set={"human.region": "hand", **panda_settings(0.25), **extra})
+            .simulate(log=log) for extra in ({}, limits)]
+    assert np.max(np.abs(runs[0]["reaction.tau"]) / effort) < 1  # within the rating
+    np.testing.assert_array_equal(runs[0]["human.force"], runs[1]["human.force"])
+    assert clipped(load(path), runs[0]) is None  # ideal motors: no clip column
+
+
+def test_the_saturated_panda_section_names_the_verdicts_that_change():
+    from hrisim.report.contact import changed_verdicts, panda_saturated_section
+
+    def rows(*passed):
+        return [{"strategy": s, "region": "hand", "commanded_speed_m_s": 0.5, "passed": p,
+                 "clipped": c} for (s, c), p in zip((("stop", "none"), ("retract", "tau[5] 2.92x")),
+                                                    passed, strict=True)]
+
+    ideal = {"rows": rows(True, True)}
+    saturated = {"rows": rows(True, False), "torque_limits": [87, 12]}
+    assert changed_verdicts(ideal, saturated) == ["retract hand 0.5 m/s: pass -> fail"]
+    page = "".join(panda_saturated_section(saturated, ideal))
+    assert "the clip acts in 1 of 2 runs" in page and "[87, 12] N*m" in page
+    assert "1 of the verdicts changes: retract hand 0.5 m/s: pass -&gt; fail." in page
+    same = "".join(panda_saturated_section({**saturated, "rows": ideal["rows"]}, ideal))
+    assert "No verdict changes." in same

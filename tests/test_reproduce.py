@@ -103,6 +103,34 @@ def test_beyond_the_report_judges_the_panda_per_reaction_region_and_contact_spee
             assert predicted < row["force_%"] < 1.2 * predicted
 
 
+
+def test_the_panda_contacts_again_with_saturating_motors(summary):
+    """The same 30 runs with motors clipped at their rating: a run whose command stayed
+    within the rating gives the ideal motors' row, the clip column is where the ideal
+    run's torque went past its rating, and the page names every verdict that changes."""
+    out, data = summary
+    ideal = {(r["strategy"], r["region"], r["commanded_speed_m_s"]): r
+             for r in data["beyond"]["contact_safety"]["rows"]}
+    table = data["beyond"]["contact_safety_saturated"]
+    assert table["torque_limits"] == [87, 87, 87, 87, 12, 12, 12]
+    assert {(r["strategy"], r["region"], r["commanded_speed_m_s"]) for r in table["rows"]} \
+        == set(ideal)
+    changed = []
+    for row in table["rows"]:
+        before = ideal[(row["strategy"], row["region"], row["commanded_speed_m_s"])]
+        if "tau[" not in before["past_rated"]:  # the command stayed within the rating
+            assert row["clipped"] == "none" and row == {**before, "clipped": "none"}
+        else:
+            assert row["clipped"] != "none"
+        if row["passed"] != before["passed"]:
+            changed.append(f"{row['strategy']} {row['region']} "
+                           f"{row['commanded_speed_m_s']:g} m/s")
+    page = html.unescape((out / "index.html").read_text())
+    assert "The same contacts with motors that saturate at their rating" in page
+    assert all(c in page for c in changed)
+    assert f"{len(changed)} of the verdicts change" in page or (
+        not changed and "No verdict changes." in page)
+
 def _signals(out, number):
     path = out / f"fig{number}" / "signals.csv"
     header = path.read_text().splitlines()[0].split(",")

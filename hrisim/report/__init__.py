@@ -17,7 +17,15 @@ from ..core.results import atomic_directory
 from . import scenarios
 from .claims import check_all
 from .page import page
-from .parts import BEYOND, CONTACT, PANDA_CONTACT, REACTIONS, parts, run_parts
+from .parts import (
+    BEYOND,
+    CONTACT,
+    PANDA_CONTACT,
+    PANDA_SATURATED,
+    REACTIONS,
+    parts,
+    run_parts,
+)
 from .scenarios import DIAGRAMS
 
 
@@ -48,8 +56,10 @@ def reproduce(out_dir: str | Path, diagrams: Path = DIAGRAMS, workers: int | Non
         for name in (CONTACT, BEYOND):
             if (name, ()) in done:
                 summary[name] = done[(name, ())]
-        if (PANDA_CONTACT, ()) in done and BEYOND in summary:
-            summary[BEYOND]["contact_safety"] = done[(PANDA_CONTACT, ())]
+        for name, key in ((PANDA_CONTACT, "contact_safety"),
+                          (PANDA_SATURATED, "contact_safety_saturated")):
+            if (name, ()) in done and BEYOND in summary:
+                summary[BEYOND][key] = done[(name, ())]
         summary["total_time_s"] = round(time.perf_counter() - started, 2)
         write(tmp / "summary.json", json.dumps(summary, indent=2))
         write(tmp / "index.html", page(summary))

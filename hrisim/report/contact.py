@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..analysis.contact_safety import assess
 from ..core.html import Markup, esc
 from ..core.html import table as html_table
@@ -48,7 +50,28 @@ def past_rating(res) -> str | None:
                      for r in found["exceeded"]) or "none"
 
 
-def _row(strategy: str, region: str, speed: float, result, res) -> dict:
+def clipped(d, res) -> str | None:
+    """Where the command went past ``torque_limits`` (which then delivered its limit), in
+    short (``tau[5] 4.60x``: the commanded peak over the limit), "none", or None for a
+    diagram whose motors have no finite limit."""
+    if "torque_limits" not in d.blocks:
+        return None
+    limits, peak = d.blocks["torque_limits"].p, np.max(np.abs(res[command(d)]), axis=0)
+    bound = np.minimum(*(np.abs(np.broadcast_to(np.ravel(limits[k]), peak.shape))
+                         for k in ("lower", "upper")))
+    if not np.isfinite(bound).any():
+        return None
+    return ", ".join(f"tau[{i}] {peak[i] / bound[i]:.2f}x" for i in range(peak.size)
+                     if peak[i] > bound[i]) or "none"
+
+
+def command(d) -> str:
+    """The signal that drives ``torque_limits``: the torque the control commands."""
+    block, port, _ = d.graph.drivers[("torque_limits", "in")][0]
+    return f"{block}.{port}"
+
+
+def _row(strategy: str, region: str, speed: float, result, res, d) -> dict:
     worst = {q: result.margin(q) for q in ("force", "pressure")}
     s = result.speed
     rated = past_rating(res)
@@ -60,7 +83,9 @@ def _row(strategy: str, region: str, speed: float, result, res) -> dict:
            "v_max_iso_m_s": s and s.v_iso, "v_max_arm_m_s": s and s.v_arm,
            "governs": s and s.governs, "v_contact_within_v_max": s and s.within,
            "passed": result.passed}
-    return row if rated is None else {**row, "past_rated": rated}
+    row = row if rated is None else {**row, "past_rated": rated}
+    saturated = clipped(d, res)
+    return row if saturated is None else {**row, "clipped": saturated}
 
 
 def contact_table(load, path: Path, progress=None, regions=REGIONS, speeds=SPEEDS,
@@ -73,16 +98,34 @@ def contact_table(load, path: Path, progress=None, regions=REGIONS, speeds=SPEED
         for region in regions:
             for speed in speeds:
                 d = load(path, strategy, set={"human.region": region, **settings(speed)})
-                res = d.simulate(log=log + [torque_signal(d)], progress=progress)
-                rows.append(_row(strategy, region, speed, assess(d, res), res))
+                more = [command(d)] if "torque_limits" in d.blocks else []
+                res = d.simulate(log=log + [torque_signal(d), *more], progress=progress)
+                rows.append(_row(strategy, region, speed, assess(d, res), res, d))
     return {"diagram": name or path.name, "rows": rows}
 
 
-def panda_contact_table(load, diagrams: Path, progress=None) -> dict:
+def panda_contact_table(load, diagrams: Path, progress=None, saturated: bool = False) -> dict:
     """The Panda's table: every reaction on a clamped hand, forearm and chest at each of
-    PANDA_SPEEDS."""
-    return contact_table(load, diagrams / PANDA_DIAGRAM, progress, PANDA_REGIONS,
-                         PANDA_SPEEDS, panda_settings, PANDA_DIAGRAM)
+    PANDA_SPEEDS; with ``saturated``, motors that deliver at most their rated torque."""
+    path = diagrams / PANDA_DIAGRAM
+    settings = panda_settings
+    if saturated:
+        limits = saturation_at_rating(load(path))
+
+        def settings(speed):
+            return {**panda_settings(speed), **limits}
+
+    table = contact_table(load, path, progress, PANDA_REGIONS, PANDA_SPEEDS, settings,
+                          PANDA_DIAGRAM)
+    return {**table, "torque_limits": limits["torque_limits.upper"] if saturated else None}
+
+
+def saturation_at_rating(d) -> dict:
+    """The settings that make the diagram's ``torque_limits`` clip at the rated torque its
+    ``robot`` declares on ``tau`` (the URDF's effort): ``{"torque_limits.lower": -effort,
+    "torque_limits.upper": effort}``."""
+    effort = list(d.blocks["robot"].d.inputs["tau"].limit)
+    return {"torque_limits.lower": [-e for e in effort], "torque_limits.upper": effort}
 
 
 COLUMNS = {"strategy": "reaction", "region": "body region",
@@ -94,6 +137,7 @@ COLUMNS = {"strategy": "reaction", "region": "body region",
            "v_max_arm_m_s": "v_max with the arm's effective mass m_u (m/s)",
            "governs": "lower v_max from", "v_contact_within_v_max": "v_contact within v_max",
            "past_rated": "past the motors' rated limits (peak / rated)",
+           "clipped": "commanded past the motors' reach, clipped (peak / limit)",
            "passed": "verdict"}
 
 
@@ -139,11 +183,55 @@ def _rating_note(table: dict) -> list[str]:
     past = [r for r in table["rows"] if r.get("past_rated") not in (None, "none")]
     if not past:
         return []
-    return [f"<p class='doubt'><b>{len(past)} of {len(table['rows'])} runs pass the "
+    return [f"<p class='doubt'><b>{len(past)} of {len(table['rows'])} runs go past the "
             "motors' rated torque or joint speed</b> (the URDF's effort and velocity limits; "
             "column \"past the motors' rated limits\"): the plant delivers whatever the "
             "control commands, so those verdicts hold only for motors that could; a real "
             "arm would saturate or stop on its own limits, and its contact would differ.</p>"]
+
+
+def changed_verdicts(ideal: dict, saturated: dict) -> list[str]:
+    """The runs whose verdict differs between the two tables (``retract forearm 0.5 m/s:
+    pass -> fail``)."""
+    def key(row):
+        return row["strategy"], row["region"], row["commanded_speed_m_s"]
+
+    def word(passed):
+        return "pass" if passed else "fail"
+
+    before = {key(r): r["passed"] for r in ideal["rows"]}
+    return [f"{r['strategy']} {r['region']} {r['commanded_speed_m_s']:g} m/s: "
+            f"{word(before[key(r)])} -> {word(r['passed'])}"
+            for r in saturated["rows"] if key(r) in before and before[key(r)] != r["passed"]]
+
+
+def panda_saturated_section(table: dict, ideal: dict | None) -> list[str]:
+    """The Panda's runs again with motors that deliver at most their rated torque: what
+    changes against the table of ``ideal`` motors, and the rows."""
+    rows = table["rows"]
+    clip = [r for r in rows if r.get("clipped") not in (None, "none")]
+    changed = changed_verdicts(ideal, table) if ideal else []
+    if not ideal:
+        said = ""
+    elif changed:
+        said = (f"{len(changed)} of the verdicts change{'s' if len(changed) == 1 else ''}: "
+                + "; ".join(changed) + ".")
+    else:
+        said = "No verdict changes."
+    return ["<h2>The same contacts with motors that saturate at their rating</h2>",
+            f"<p>The runs above with <code>torque_limits</code> clipping the commanded "
+            "torque at the URDF's effort, &plusmn;["
+            f"{esc(', '.join(f'{e:g}' for e in table['torque_limits']))}] N*m by joint, and the "
+            "momentum observer fed the torque the motors deliver. A run whose command stays "
+            "within the rating is the run above; the clip acts in "
+            f"{len(clip)} of {len(rows)} runs (column \"commanded past the motors' "
+            f"reach\"). <b>{esc(said)}</b></p>",
+            "<p class='doubt'>Joint speeds are not limited: a real Panda stops when a joint "
+            "goes past its velocity limit, and this model does not. Where joint 6 saturates "
+            "under the impedance's push the arm leaves its path, and the joint speeds go "
+            "many times past their ratings (column \"past the motors' rated limits\"): "
+            "those verdicts hold for an arm that would keep moving, which the real one "
+            "would not.</p>", *_table(table)]
 
 
 def contact_section(table: dict) -> list[str]:

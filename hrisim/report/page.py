@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ..core.html import TABLE_STYLE, document, esc, table
 from .claims import Verdict
-from .contact import contact_section, panda_contact_section
+from .contact import contact_section, panda_contact_section, panda_saturated_section
 from .format import format_merit, number
 
 STYLE = (TABLE_STYLE + "body{max-width:1150px;margin:auto;line-height:1.35}img{max-width:100%}"
@@ -205,4 +205,7 @@ def _beyond(beyond: dict) -> list[str]:
     parts += _reactions(beyond["reactions"], "Panda collision reactions")
     if beyond.get("contact_safety"):
         parts += panda_contact_section(beyond["contact_safety"])
+    if beyond.get("contact_safety_saturated"):
+        parts += panda_saturated_section(beyond["contact_safety_saturated"],
+                                         beyond.get("contact_safety"))
     return parts

@@ -18,20 +18,23 @@ from .scenarios import loggable, merits, observations, run_reactions, scenario_f
 
 REACTIONS, CONTACT, BEYOND = "reactions", "contact_safety", "beyond"
 PANDA_CONTACT = "panda_contact_safety"
+PANDA_SATURATED = "panda_contact_saturated"
 
 
 def parts(diagrams: Path) -> list[tuple]:
     """The parts to run for the scenario folder ``diagrams``: ``("figures", (i, ...))`` for
     the report figures of each diagram (one part, so the diagram's compiled functions are
     built once), then those of the reactions, the contact table and the Panda and UR5 runs
-    whose diagrams the folder has, and the Panda's contact table."""
+    whose diagrams the folder has, and the Panda's contact tables (ideal and saturating
+    motors)."""
     by_diagram: dict[str, list[int]] = {}
     for i, fig in enumerate(scenarios.FIGURES):
         by_diagram.setdefault(fig.diagram, []).append(i)
     present = {REACTIONS: (diagrams / "collision_reaction.yaml").exists(),
                CONTACT: (diagrams / "human_contact.yaml").exists(),
                BEYOND: (diagrams / "panda").is_dir(),
-               PANDA_CONTACT: (diagrams / PANDA_DIAGRAM).exists()}
+               PANDA_CONTACT: (diagrams / PANDA_DIAGRAM).exists(),
+               PANDA_SATURATED: (diagrams / PANDA_DIAGRAM).exists()}
     return ([("figures", tuple(group)) for group in by_diagram.values()]
             + [(name, ()) for name, there in present.items() if there])
 
@@ -49,6 +52,8 @@ def run_part(part: tuple, diagrams: Path, out: Path, progress=None):
         return contact_table(load, diagrams / "human_contact.yaml", progress)
     if kind == PANDA_CONTACT:
         return panda_contact_table(load, diagrams, progress)
+    if kind == PANDA_SATURATED:
+        return panda_contact_table(load, diagrams, progress, saturated=True)
     return run_beyond(load, diagrams, out, progress)
 
 
@@ -92,9 +97,10 @@ def run_parts(todo: list[tuple], diagrams: Path, out: Path, workers: int,
         from hrisim.studies.executors import process_pool
 
         with process_pool(min(workers, len(todo))) as pool:
-            # the runs beyond the report and the Panda contact table (the longest) first
+            # the runs beyond the report and the Panda contact tables (the longest) first
+            longest = (BEYOND, PANDA_CONTACT, PANDA_SATURATED)
             futures = {pool.submit(run_part, part, diagrams, out): part
-                       for part in sorted(todo, key=lambda p: p[0] not in (BEYOND, PANDA_CONTACT))}
+                       for part in sorted(todo, key=lambda p: p[0] not in longest)}
             for future in as_completed(futures):
                 done[futures[future]] = future.result()
                 bar.update(size(futures[future]))
