@@ -175,8 +175,10 @@ def test_the_contact_table_has_headers_people_read():
     from hrisim.report.contact import COLUMNS, _row, contact_section
 
     unrated = SimpleNamespace(limits=lambda: {"checked": [], "exceeded": []})
-    row = _row("stop", "hand", 0.25, Assessment("hand", [], None), unrated)
-    assert set(row) == set(COLUMNS) - {"past_rated"}  # the planar arm has no rated limits
+    planar = SimpleNamespace(blocks={"robot": None})  # no torque_limits block
+    row = _row("stop", "hand", 0.25, Assessment("hand", [], None), unrated, planar)
+    # the planar arm has no rated limits and its motors no clip
+    assert set(row) == set(COLUMNS) - {"past_rated", "clipped"}
     html = "".join(contact_section({"diagram": "human_contact.yaml", "rows": [row]}))
     assert "commanded speed (m/s)" in html and "commanded_speed_m_s" not in html
 
