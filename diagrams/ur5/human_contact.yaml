@@ -3,8 +3,9 @@
 # set speed along a straight line into a body region; the momentum observer's residual
 # trips the monitor and the reaction takes over the motors.
 #
-#   trajectory (linear, trajectory.speed) -> impedance + gravity -> reaction -> robot
-#   human (tau_ext = J_c^T F) -> robot;  robot -> observer -> monitor -> reaction
+#   trajectory (linear, trajectory.speed) -> impedance + gravity -> reaction
+#   reaction -> torque_limits -> robot <- human (tau_ext = J_c^T F)
+#   torque_limits, robot -> observer -> monitor -> reaction
 #   reaction.time_scale -> trajectory
 #
 # Path: from the TCP's start fk(q0) = [-0.487, -0.109, 0.432] m along +x (towards the
@@ -13,6 +14,8 @@
 # wrist_3_link). The impedance holds the position only: with 6 joints and no rotational
 # spring there is no self-motion to damp, and the light wrist keeps the rk4 step at 1 ms.
 # Variants (reaction.strategy): none, stop, gravity, reflex, retract; free: the body recoils.
+# Motors: ideal as shipped (torque_limits at +-.inf); saturating at the URDF's effort:
+# --set "torque_limits.upper=[150, 150, 150, 28, 28, 28]" and the same negated for lower.
 description: A body region in the path of the UR5, with collision detection and reaction
   (power and force limiting, ISO/TS 15066, in 3-D)
 
@@ -33,6 +36,7 @@ blocks:
     k_reflex: 2
     D_reflex: [10, 10, 10, 1, 1, 0.25]                     # N*m*s/rad
     retract_scale: -0.5
+  torque_limits: {type: Saturation, lower: -.inf, upper: .inf}   # N*m: the motors' reach
   robot:
     type: Arm
     model: ur5
@@ -56,13 +60,14 @@ connections:
   - impedance.tau -> motors.in1
   - gravity.tau -> motors.in2
   - motors.out -> reaction.tau_nominal
-  - reaction.tau -> robot.tau
+  - reaction.tau -> torque_limits.in
+  - torque_limits.out -> robot.tau
   - robot.q -> human.q
   - robot.qdot -> human.qdot
   - human.tau_ext -> robot.tau_ext
   - robot.q -> observer.q
   - robot.qdot -> observer.qdot
-  - reaction.tau -> observer.tau
+  - torque_limits.out -> observer.tau
   - observer.r -> monitor.r
   - monitor.detected -> reaction.detected
   - robot.q -> reaction.q
