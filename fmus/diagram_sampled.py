@@ -1,9 +1,10 @@
 """The sampled part of a diagram's FMU model: its discrete blocks and its noise sources.
 
-The instants are those of hrisim's fixed-step solvers for the diagram's settings with
-``t_end`` the export horizon and ``step`` the FMU's ``cs_step``: the ticks of
-:class:`~hrisim.core.solvers.grid.TickGrid` (the common divisor of the sample periods and
-offsets, ``t_end`` and ``log_step``, in equal steps of at most the step). Each discrete
+The instants are the ticks of :class:`~hrisim.core.solvers.grid.TickGrid` for the diagram's
+settings with ``t_end`` the export horizon and ``step`` the FMU's ``cs_step``, taken on the
+common divisor of the sample periods and offsets, ``t_end``, ``log_step`` and the step
+(``step_on_grid``), so that an importer's steps of ``cs_step`` end on ticks: the instants
+of hrisim's fixed-step runs at that step whenever it divides the others. Each discrete
 block is one sample group (states ``block.z[1..n]``); each enabled table source
 (``NoiseSource``) carries the rows hrisim draws for that horizon, from its own seeded
 generator, so the FMU's noise is exactly the sequence of a run of the diagram up to
@@ -59,7 +60,7 @@ def sampled_part(diagram, system: System, horizon: float, cs_step: float):
     if not system.z.size and not enabled:
         return None, e_full, e
     settings = dataclasses.replace(diagram.settings, t_end=horizon, step=cs_step)
-    grid = TickGrid(diagram.context(), settings, True)
+    grid = TickGrid(diagram.context(), settings, True, step_on_grid=True)
     ticks = grid.clock.ticks
     margin = max(1, math.ceil(grid.end_tick * PROBE_MARGIN))
     groups = []

@@ -337,3 +337,22 @@ def test_a_noise_table_with_a_long_description_holds_its_numbers_only():
     data = [line for line in table.csv().splitlines() if not line.startswith("#")]
     assert [[float(v) for v in line.split(",")] for line in data] == rows.tolist()
 
+
+
+def test_an_fmu_exported_at_a_step_that_does_not_divide_the_log_takes_steps_of_it(drift,
+                                                                                    tmp_path):
+    """Exported with --step 0.3 ms (its internal RK4 step; the diagram logs at 1 ms), the
+    FMU takes communication steps of 0.3 ms: its ticks are the 0.1 ms that divides both,
+    and the walk is hrisim's (x' = the held noise: exact for any step on the 1 ms
+    instants) wherever the two share a time."""
+    source = drift[0]
+    path, _ = export(tmp_path, source, "2", 0.5, [], "--step", "0.3 ms")
+    fmu = simulate_fmu(path, fmi_type="CoSimulation", stop_time=0.48, step_size=3e-4,
+                       output_interval=3e-4)
+    assert np.allclose(np.diff(fmu["time"]), 3e-4, rtol=0, atol=1e-12)
+    reference = load(source).simulate(method="rk4", step=3e-4, t_end=0.48)
+    shared = np.arange(0, 0.48 + 1e-9, 3e-3)  # on both grids
+    mine = np.column_stack([fmu[f"walk.out[{i}]"] for i in (1, 2)])
+    at = [int(round(t / 3e-4)) for t in shared]
+    ref_at = [int(round(t / 1e-3)) for t in shared]
+    np.testing.assert_allclose(mine[at], reference["walk.out"][ref_at], rtol=0, atol=1e-12)

@@ -22,12 +22,14 @@ class TickGrid:
     """Where the instants of a run fall.
 
     With ``fixed_step`` the grid's tick is one step: the largest that is at most
-    ``settings.step`` and divides every instant (:meth:`Clock.stepped`), and a timed event
-    off it is listed in ``split_events`` (the step it falls in is split there) instead of
-    refining the grid.
+    ``settings.step`` and divides every instant (:meth:`Clock.stepped`), or with
+    ``step_on_grid`` the common divisor of the instants and the step (an FMU's importer
+    steps by multiples of the step); a timed event off it is listed in ``split_events``
+    (the step it falls in is split there) instead of refining the grid.
     """
 
-    def __init__(self, context: Context, settings: SolverSettings, fixed_step: bool):
+    def __init__(self, context: Context, settings: SolverSettings, fixed_step: bool,
+                 step_on_grid: bool = False):
         system = context.system
         self.sys = system
         self.outputs = {n: list(context.blocks[n].d.outputs) for n in system.tables}
@@ -39,7 +41,8 @@ class TickGrid:
         events = sorted({t for n, b in context.blocks.items() if n not in context.disabled
                          for t in b.time_events() if 0 < t < s.t_end})
         if fixed_step:
-            self.clock = Clock(times).stepped(s.step)
+            self.clock = Clock([*times, s.step]) if step_on_grid else \
+                Clock(times).stepped(s.step)
             self.split_events = [t for t in events if not self.clock.on_grid(t)]
             events = [t for t in events if self.clock.on_grid(t)]
         else:
