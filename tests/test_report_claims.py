@@ -303,3 +303,19 @@ def test_the_saturated_panda_section_names_the_verdicts_that_change():
     assert "1 of the verdicts changes: retract hand 0.5 m/s: pass -&gt; fail." in page
     same = "".join(panda_saturated_section({**saturated, "rows": ideal["rows"]}, ideal))
     assert "No verdict changes." in same
+
+
+def test_the_clip_column_reads_each_side_against_its_own_limit():
+    """lower -.inf, upper [2, .inf]: a command of -5 on joint 0 is not clipped, 3 is 1.5x
+    its upper limit; open limits on both sides give no column."""
+    from hrisim.report.contact import clipped
+
+    def diagram(lower, upper):
+        return SimpleNamespace(
+            blocks={"torque_limits": SimpleNamespace(p={"lower": lower, "upper": upper})},
+            graph=SimpleNamespace(drivers={("torque_limits", "in"): [("reaction", "tau", 0)]}))
+
+    res = {"reaction.tau": np.array([[-5.0, 1.0], [3.0, 100.0]])}
+    assert clipped(diagram(-np.inf, np.array([2.0, np.inf])), res) == "tau[0] 1.50x"
+    assert clipped(diagram(np.array([-4.0, -1.0]), 10.0), res) == "tau[0] 1.25x, tau[1] 10.00x"
+    assert clipped(diagram(-np.inf, np.inf), res) is None

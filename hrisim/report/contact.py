@@ -52,17 +52,19 @@ def past_rating(res) -> str | None:
 
 def clipped(d, res) -> str | None:
     """Where the command went past ``torque_limits`` (which then delivered its limit), in
-    short (``tau[5] 4.60x``: the commanded peak over the limit), "none", or None for a
-    diagram whose motors have no finite limit."""
+    short (``tau[5] 4.60x``: the command's peak over the limit it went past), "none", or
+    None for a diagram whose motors have no finite limit."""
     if "torque_limits" not in d.blocks:
         return None
-    limits, peak = d.blocks["torque_limits"].p, np.max(np.abs(res[command(d)]), axis=0)
-    bound = np.minimum(*(np.abs(np.broadcast_to(np.ravel(limits[k]), peak.shape))
-                         for k in ("lower", "upper")))
-    if not np.isfinite(bound).any():
+    tau = res[command(d)]
+    lower, upper = (np.broadcast_to(np.ravel(d.blocks["torque_limits"].p[k]), tau.shape[1:])
+                    for k in ("lower", "upper"))
+    if np.isinf(lower).all() and np.isinf(upper).all():
         return None
-    return ", ".join(f"tau[{i}] {peak[i] / bound[i]:.2f}x" for i in range(peak.size)
-                     if peak[i] > bound[i]) or "none"
+    with np.errstate(divide="ignore"):
+        ratio = np.maximum(np.max(tau, axis=0) / upper, np.min(tau, axis=0) / lower)
+    past = (np.max(tau, axis=0) > upper) | (np.min(tau, axis=0) < lower)
+    return ", ".join(f"tau[{i}] {ratio[i]:.2f}x" for i in np.flatnonzero(past)) or "none"
 
 
 def command(d) -> str:
