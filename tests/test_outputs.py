@@ -368,15 +368,19 @@ def test_sigkill_of_a_sweep_takes_its_workers_with_it(tmp_path):
 
 
 def test_sigterm_stops_reproduce_and_leaves_nothing_partial(tmp_path):
+    """SIGTERM once reproduce has written its first pictures (the Panda runs, which start
+    first, about 4 s in) into its partial folder: exit 143, nothing left, and from its
+    workers no traceback (an exit raised inside a finalizer) and no leaked semaphore."""
     out = tmp_path / "report"
     process = subprocess.Popen([sys.executable, "-m", "hrisim.cli", "reproduce", "--out",
                                 str(out)], env=cli_env(), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + HANG_S
-    while not list(tmp_path.glob(".report.partial-*/fig*.png")):
+    while not list(tmp_path.glob(".report.partial-*/*.png")):
         assert process.poll() is None and time.monotonic() < deadline
         time.sleep(0.05)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=HANG_S)
     assert process.returncode == 143 and "Traceback" not in stderr, stderr
+    assert "leaked semaphore" not in stderr, stderr
     assert list(tmp_path.iterdir()) == []

@@ -19,6 +19,8 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from typing import Protocol
@@ -26,6 +28,8 @@ from typing import Protocol
 from .batch import run_group, task_groups
 from .cluster import DaskCluster
 from .points import Finished, Task, run_point, worker_died
+
+STOP_S = 2.0  # s a stopped pool's workers get to end on SIGTERM before they are killed
 
 
 class Executor(Protocol):
@@ -139,8 +143,9 @@ def process_pool(workers: int) -> Iterator[cf.ProcessPoolExecutor]:
         workers = [p for p in multiprocessing.active_children() if p not in before]
         for process in workers:
             process.terminate()
+        deadline = time.monotonic() + STOP_S  # one wait for them all, then the rest killed
         for process in workers:
-            process.join(5)
+            process.join(max(deadline - time.monotonic(), 0))
             if process.is_alive():
                 process.kill()
         pool.shutdown()  # its workers gone, the pool closes its queues (no leaked locks)
@@ -150,8 +155,14 @@ def process_pool(workers: int) -> Iterator[cf.ProcessPoolExecutor]:
 
 def _die_with(parent: int) -> None:
     """In a pool worker: be killed when the process ``parent`` dies (Linux), or exit now
-    if it already has; on SIGTERM, end as Python does (its locks released)."""
+    if it already has; on SIGTERM, end as Python does (its locks released), or at once
+    when the signal lands where Python cannot raise (a finalizer). Progress bars here lock
+    with a thread lock: a worker that is killed leaves no semaphore behind."""
+    from tqdm import tqdm
+
     signal.signal(signal.SIGTERM, _exit_now)
+    sys.unraisablehook = _exit_if_swallowed
+    tqdm.set_lock(threading.RLock())  # not its default semaphore, which a kill would leak
     with contextlib.suppress(AttributeError, OSError):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:
@@ -160,6 +171,14 @@ def _die_with(parent: int) -> None:
 
 def _exit_now(signum, frame):
     sys.exit(128 + signum)
+
+
+def _exit_if_swallowed(unraisable) -> None:
+    """A SIGTERM's exit raised inside a finalizer or weakref callback, where Python would
+    print it and go on: exit with its code, silently; any other unraisable as Python does."""
+    if isinstance(unraisable.exc_value, SystemExit):
+        os._exit(unraisable.exc_value.code)
+    sys.__unraisablehook__(unraisable)
 
 
 _PR_SET_PDEATHSIG = 1
