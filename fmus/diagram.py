@@ -216,8 +216,17 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None =
     return FmuModelSpec(
         model_name=model_name or stem, description=description, ode=ode, output=out,
         state_names=x_names, x0=values.x0(), input_names=u_names, u0=np.zeros(len(u_names)),
-        output_names=y_names, parameter_names=p_names, p0=values.p[p_index], units=units,
+        output_names=y_names, parameter_names=p_names, p0=_largest_for_open(values.p[p_index]),
+        units=units,
         descriptions=texts, cs_step=step, experiment=experiment, sampled=sampled)
+
+
+def _largest_for_open(p: np.ndarray) -> np.ndarray:
+    """The parameters' start values with an open limit (+-inf, which only a parameter that
+    allows it holds, as a saturation's) as +-the largest double: it clips no finite value,
+    and FMI start values and C literals are finite."""
+    biggest = np.finfo(float).max
+    return np.nan_to_num(p, nan=np.nan, posinf=biggest, neginf=-biggest)
 
 
 def _input_symbols(diagram, system: System, fmu_inputs, units: dict, texts: dict,

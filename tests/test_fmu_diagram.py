@@ -281,3 +281,22 @@ def test_a_diagram_of_one_signal_exports(tmp_path):
         result = simulate_fmu(fmu, fmi_type=fmi_type, stop_time=1.0, output_interval=1e-3,
                               output=["s"])
         assert np.abs(result["s"] - 2.0 * np.sin(np.pi * result["time"])).max() < 1e-12
+
+
+def test_an_open_saturation_limit_exports_as_the_largest_double_and_clips_nothing(tmp_path):
+    """lower: -.inf (no lower limit) becomes the start value -1.797e308, a finite number
+    FMI and C accept; the FMU's output is min(t, 0.5) on a unit ramp, as hrisim's run."""
+    path = tmp_path / "clip.yaml"
+    path.write_text(yaml.safe_dump({
+        "blocks": {"one": {"type": "Step", "t_step": 0}, "ramp": {"type": "Integrator"},
+                   "clip": {"type": "Saturation", "lower": float("-inf"), "upper": 0.5}},
+        "connections": ["one.y -> ramp.in", "ramp.out -> clip.in"],
+        "log": ["clip.out"], "solver": {"t_end": 1, "step": "10 ms", "log_step": "10 ms"}}))
+    fmu = tmp_path / "clip.fmu"
+    result = hrisim_cli("fmu", "export", path, "--output-port", "clip.out", "-o", fmu)
+    assert result.exit_code == 0, result.output
+    assert validate_fmu(str(fmu)) == []
+    start = {v.name: v.start for v in read_model_description(fmu).modelVariables}
+    assert float(start["clip.lower"]) == -np.finfo(float).max
+    out = simulate_fmu(fmu, fmi_type="CoSimulation", output_interval=0.01)
+    np.testing.assert_allclose(out["clip.out"], np.minimum(out["time"], 0.5), atol=1e-12)
