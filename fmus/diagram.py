@@ -217,8 +217,7 @@ def diagram_fmu_spec(diagram, inputs=None, outputs=None, cs_step: float | None =
         model_name=model_name or stem, description=description, ode=ode, output=out,
         state_names=x_names, x0=values.x0(), input_names=u_names, u0=np.zeros(len(u_names)),
         output_names=y_names, parameter_names=p_names, p0=_largest_for_open(values.p[p_index]),
-        units=units,
-        descriptions=texts, cs_step=step, experiment=experiment, sampled=sampled)
+        units=units, descriptions=texts, cs_step=step, experiment=experiment, sampled=sampled)
 
 
 def _largest_for_open(p: np.ndarray) -> np.ndarray:

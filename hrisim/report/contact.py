@@ -11,7 +11,7 @@ import numpy as np
 from ..analysis.contact_safety import assess
 from ..core.html import Markup, esc
 from ..core.html import table as html_table
-from .figures import torque_signal
+from .figures import signal_into, torque_signal
 
 REGIONS = ("hand", "chest")
 SPEEDS = (0.25, 0.5)  # m/s, commanded along the 0.64 m path
@@ -61,16 +61,16 @@ def clipped(d, res) -> str | None:
                     for k in ("lower", "upper"))
     if np.isinf(lower).all() and np.isinf(upper).all():
         return None
+    high, low = np.max(tau, axis=0), np.min(tau, axis=0)
     with np.errstate(divide="ignore"):
-        ratio = np.maximum(np.max(tau, axis=0) / upper, np.min(tau, axis=0) / lower)
-    past = (np.max(tau, axis=0) > upper) | (np.min(tau, axis=0) < lower)
+        ratio = np.maximum(high / upper, low / lower)
+    past = (high > upper) | (low < lower)
     return ", ".join(f"tau[{i}] {ratio[i]:.2f}x" for i in np.flatnonzero(past)) or "none"
 
 
 def command(d) -> str:
     """The signal that drives ``torque_limits``: the torque the control commands."""
-    block, port, _ = d.graph.drivers[("torque_limits", "in")][0]
-    return f"{block}.{port}"
+    return signal_into(d, "torque_limits", "in")
 
 
 def _row(strategy: str, region: str, speed: float, result, res, d) -> dict:

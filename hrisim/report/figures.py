@@ -19,10 +19,15 @@ HANGING = np.array([-np.pi / 2, 0.0, 0.0])  # the arm hanging straight down, at 
 COLORS = ("C0", "C1", "C2", "C3", "C4", "C5", "C6")
 
 
+def signal_into(d, block: str, port: str) -> str:
+    """The signal that drives the input ``block.port``."""
+    source, output, _ = d.graph.drivers[(block, port)][0]
+    return f"{source}.{output}"
+
+
 def torque_signal(d) -> str:
     """The signal that drives the plant's torque input."""
-    block, port, _ = d.graph.drivers[("robot", "tau")][0]
-    return f"{block}.{port}"
+    return signal_into(d, "robot", "tau")
 
 
 def _per_joint(ax, t, y, symbol: str, style: str = "-", suffix: str = "", lw: float = 1.2):

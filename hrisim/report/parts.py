@@ -30,11 +30,11 @@ def parts(diagrams: Path) -> list[tuple]:
     by_diagram: dict[str, list[int]] = {}
     for i, fig in enumerate(scenarios.FIGURES):
         by_diagram.setdefault(fig.diagram, []).append(i)
+    panda_contact = (diagrams / PANDA_DIAGRAM).exists()
     present = {REACTIONS: (diagrams / "collision_reaction.yaml").exists(),
                CONTACT: (diagrams / "human_contact.yaml").exists(),
                BEYOND: (diagrams / "panda").is_dir(),
-               PANDA_CONTACT: (diagrams / PANDA_DIAGRAM).exists(),
-               PANDA_SATURATED: (diagrams / PANDA_DIAGRAM).exists()}
+               PANDA_CONTACT: panda_contact, PANDA_SATURATED: panda_contact}
     return ([("figures", tuple(group)) for group in by_diagram.values()]
             + [(name, ()) for name, there in present.items() if there])
 
